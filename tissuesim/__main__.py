@@ -1,0 +1,5 @@
+import sys
+
+from tissuesim.cli import main
+
+sys.exit(main())

@@ -1,0 +1,37 @@
+"""Typed errors of tissuesim, all rooted in :class:`TissueSimError`.
+
+The CLI turns any :class:`TissueSimError` into one line on stderr and exit
+code 2; anything else is a bug and keeps its traceback.
+"""
+
+
+class TissueSimError(Exception):
+    """Root of every error tissuesim raises on purpose."""
+
+
+class ParameterError(TissueSimError, ValueError):
+    """A model parameter is missing, unknown, non-finite or out of range."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"parameter {field!r}: {message}")
+
+
+class UnitError(TissueSimError, ValueError):
+    """A quantity on the command line lacks a unit or has the wrong one."""
+
+
+class ProtocolError(TissueSimError, ValueError):
+    """An indentation history is malformed (non-monotonic time, NaN, bad depth...)."""
+
+
+class ModelValidityError(TissueSimError, ArithmeticError):
+    """The deformation drove the model outside its validity (exponentials overflow)."""
+
+
+class LibraryError(TissueSimError, LookupError):
+    """A tissue-library entry is unknown, malformed or marked unusable."""
+
+
+class DataFileError(TissueSimError, ValueError):
+    """A data file (measured curve, history) cannot be read."""

@@ -1,0 +1,124 @@
+"""Files at the edge: SI force-curve CSVs and atomic output.
+
+Every output is written to a temporary file beside its destination and renamed
+into place, so an error never leaves a half-written file behind.
+"""
+
+import contextlib
+import csv
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tissuesim.errors import DataFileError, ProtocolError
+
+SI_HEADER = ("time_s", "depth_m", "force_N")
+
+
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """A force curve: times [s], depths [m], forces [N] (``f`` may be None)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    f: np.ndarray | None
+    source: str = ""
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path; on success rename it to ``path``, else delete it."""
+    dest = Path(path)
+    if not dest.parent.exists() or not dest.parent.is_dir():
+        raise DataFileError(f"{dest}: folder {dest.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=dest.suffix, dir=dest.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, dest)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def check_writable(path: str | Path) -> None:
+    """Fail before a long run if ``path`` cannot be created."""
+    dest = Path(path)
+    if not dest.parent.is_dir():
+        raise DataFileError(f"{dest}: folder {dest.parent} does not exist")
+    if dest.is_dir():
+        raise DataFileError(f"{dest}: is a folder, not a file")
+    if not os.access(dest.parent, os.W_OK):
+        raise DataFileError(f"{dest}: folder {dest.parent} is not writable")
+
+
+def write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
+    """Write equal-length columns (header = keys) atomically, full precision."""
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+
+
+def write_json(path: str | Path, payload: dict) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(payload, indent=2) + "\n")
+
+
+def read_si_curve(path: str | Path, require_force: bool = True) -> Curve:
+    """Read a ``time_s,depth_m,force_N`` CSV (the format ``simulate`` writes).
+
+    Extra columns are ignored; ``force_N`` may be absent when not required.
+
+    Raises:
+        DataFileError: missing file or column, non-numeric or empty data.
+        ProtocolError: NaN/inf values or time not strictly increasing.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataFileError(f"{p}: no such file")
+    try:
+        with p.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"{p}: cannot read ({exc})") from None
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if not rows:
+        raise DataFileError(f"{p}: file is empty")
+    header = [c.strip() for c in rows[0]]
+    needed = list(SI_HEADER if require_force else SI_HEADER[:2])
+    missing = [c for c in needed if c not in header]
+    if missing:
+        raise DataFileError(
+            f"{p}: missing column {missing[0]!r} (header must contain {','.join(needed)}; "
+            f"found {','.join(header)})"
+        )
+    if len(rows) < 3:
+        raise DataFileError(f"{p}: needs at least 2 data rows, found {len(rows) - 1}")
+    cols = {name: header.index(name) for name in SI_HEADER if name in header}
+    data = {}
+    for name, j in cols.items():
+        values = []
+        for i, row in enumerate(rows[1:], start=2):
+            try:
+                values.append(float(row[j]))
+            except (ValueError, IndexError):
+                cell = row[j] if j < len(row) else ""
+                raise DataFileError(
+                    f"{p}: line {i}, column {name!r}: {cell!r} is not a number"
+                ) from None
+        data[name] = np.array(values)
+    for name, values in data.items():
+        if not np.all(np.isfinite(values)):
+            i = int(np.argmax(~np.isfinite(values))) + 2
+            raise ProtocolError(f"{p}: line {i}, column {name!r} is not finite")
+    t = data["time_s"]
+    if not np.all(np.diff(t) > 0):
+        i = int(np.argmax(np.diff(t) <= 0)) + 3
+        raise ProtocolError(f"{p}: line {i}: time_s does not increase strictly")
+    return Curve(t=t, x=data["depth_m"], f=data.get("force_N"), source=str(p))

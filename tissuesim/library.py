@@ -1,0 +1,276 @@
+"""The tissue library: every published parameter set, with its provenance.
+
+Entries live in JSON files, one per thesis table, under ``tissuesim/data/tissues``
+(shipped with the package), plus any files in the folder named by the
+environment variable ``TISSUESIM_LIBRARY`` (user entries, e.g. from ``fit``).
+
+An entry is ``lumped`` (parameters of one specimen or of its reference surface
+``area_m2``) or ``specific`` (per unit area: N/m^3, N s/m^3). Eqs. 4.9-4.10:
+specific = lumped / area, lumped = specific * area.
+
+Each entry carries a plausibility status: its own source protocols are run at
+dt = 1 ms, and an entry whose force is non-finite or outside
+``PLAUSIBLE_FORCE_N`` is kept but marked unusable, with the reason.
+``scripts/check_library.py`` recomputes the statuses; a test keeps the stored
+ones equal to what the check gives.
+"""
+
+import json
+import os
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from tissuesim.errors import LibraryError, ModelValidityError, TissueSimError
+from tissuesim.protocols import History, cycles, ideal_step, ramp_hold
+from tissuesim.rheology import ModelParams, Network, model_class
+from tissuesim.simulate import simulate_batch
+
+PLAUSIBLE_FORCE_N = (1e-4, 1e3)
+"""Peak force range [N] a published set must produce under its own protocol."""
+
+CHECK_DT = 1e-3
+"""Time step [s] of the plausibility check (the haptic rate)."""
+
+USER_LIBRARY_ENV = "TISSUESIM_LIBRARY"
+
+
+@dataclass(frozen=True)
+class Status:
+    usable: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One parameter set with its provenance.
+
+    Attributes:
+        name: unique key, e.g. ``beef-liver-nonlinear``.
+        model: registered model name.
+        kind: ``lumped`` or ``specific``.
+        params: SI values (per m^2 for ``specific``).
+        area_m2: reference surface [m^2] of lumped values, or the surface a
+            specific set was derived for; None when unknown.
+        specimen, source: what was measured and where the numbers come from.
+        protocols: the source's indentation protocols (SI dicts).
+        ambiguities: doubts about the source values.
+        status: plausibility check result.
+        file: the JSON file the entry came from.
+    """
+
+    name: str
+    model: str
+    kind: str
+    params: dict
+    area_m2: float | None
+    specimen: str
+    source: str
+    protocols: tuple[dict, ...]
+    ambiguities: tuple[str, ...]
+    status: Status
+    file: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def model_params(self, area_m2: float | None = None) -> ModelParams:
+        """Lumped parameters (SI) ready to simulate.
+
+        Args:
+            area_m2: for a ``specific`` entry the surface [m^2] to scale by
+                (default: its ``area_m2``); for a lumped entry, a surface to
+                rescale to (``k * area / area_m2``, Eq. 4.9), or None to keep.
+        """
+        params = model_class(self.model).from_dict(self.params)
+        if self.kind == "specific":
+            area = area_m2 if area_m2 is not None else self.area_m2
+            if area is None:
+                raise LibraryError(
+                    f"tissue {self.name!r} is specific: give the surface area to use"
+                )
+            return params.scaled(area)
+        if area_m2 is None:
+            return params
+        if self.area_m2 is None:
+            raise LibraryError(f"tissue {self.name!r} has no reference area to rescale from")
+        return params.scaled(area_m2 / self.area_m2)
+
+    def specific_params(self) -> ModelParams:
+        """Per-unit-area parameters (Eq. 4.10: lumped / area) [N/m^3, N s/m^3, ...]."""
+        params = model_class(self.model).from_dict(self.params)
+        if self.kind == "specific":
+            return params
+        if self.area_m2 is None:
+            raise LibraryError(
+                f"tissue {self.name!r} has no reference area: specific values unknown"
+            )
+        return params.scaled(1.0 / self.area_m2)
+
+    def histories(self, dt: float = CHECK_DT) -> list[History]:
+        """The source protocols as histories."""
+        return [protocol_history(p, dt) for p in self.protocols]
+
+    def summary(self) -> dict:
+        return {
+            "name": self.name,
+            "model": self.model,
+            "kind": self.kind,
+            "params": self.params,
+            "area_m2": self.area_m2,
+            "specimen": self.specimen,
+            "source": self.source,
+            "ambiguities": list(self.ambiguities),
+            "usable": self.status.usable,
+            "status": self.status.reason,
+        }
+
+
+def protocol_history(p: dict, dt: float) -> History:
+    """A history from a protocol dict of the library (SI keys)."""
+    kind = p["protocol"]
+    if kind == "step":
+        return ideal_step(p["depth_m"], p["hold_s"], dt)
+    if kind in ("ramp", "ramp-hold"):
+        return ramp_hold(p["depth_m"], p["rate_m_s"], p.get("hold_s", 0.0), dt)
+    if kind == "cycle":
+        return cycles(p["depth_m"], p["rate_m_s"], int(p["cycles"]), dt, p.get("hold_s", 0.0))
+    raise LibraryError(f"unknown protocol {kind!r} in the library")
+
+
+# ------------------------------------------------------------------ loading
+def _library_files() -> list[Path]:
+    root = resources.files("tissuesim") / "data" / "tissues"
+    files = sorted(Path(str(root)).glob("*.json"))
+    user = os.environ.get(USER_LIBRARY_ENV)
+    if user:
+        files += sorted(Path(user).glob("*.json"))
+    return files
+
+
+def _parse(raw: dict, path: Path) -> Entry:
+    try:
+        status = raw.get("status", {"usable": True, "reason": "not checked"})
+        area = raw.get("area_m2")
+        return Entry(
+            name=raw["name"],
+            model=raw["model"],
+            kind=raw.get("kind", "lumped"),
+            params={k: float(v) for k, v in raw["params"].items()},
+            area_m2=None if area is None else float(area),
+            specimen=raw.get("specimen", ""),
+            source=raw.get("source", ""),
+            protocols=tuple(raw.get("protocols", ())),
+            ambiguities=tuple(raw.get("ambiguities", ())),
+            status=Status(bool(status["usable"]), str(status["reason"])),
+            file=str(path),
+            extra={k: v for k, v in raw.items() if k in ("fit", "provenance", "specimen_area_m2")},
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise LibraryError(f"{path}: malformed entry {raw.get('name', '?')!r} ({exc})") from None
+
+
+@cache
+def _load(files: tuple[Path, ...]) -> dict[str, Entry]:
+    entries: dict[str, Entry] = {}
+    for path in files:
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise LibraryError(f"{path}: cannot read library file ({exc})") from None
+        for raw in doc.get("entries", [doc] if "name" in doc else []):
+            entry = _parse(raw, path)
+            if entry.name in entries:
+                raise LibraryError(
+                    f"{path}: tissue {entry.name!r} already defined in {entries[entry.name].file}"
+                )
+            model_class(entry.model).from_dict(entry.params)  # validate at load
+            entries[entry.name] = entry
+    return entries
+
+
+def entries() -> dict[str, Entry]:
+    """All entries by name (package data, then the user library)."""
+    return _load(tuple(_library_files()))
+
+
+def get(name: str, force: bool = False) -> Entry:
+    """The entry called ``name``; unusable entries raise unless ``force``."""
+    lib = entries()
+    if name not in lib:
+        raise LibraryError(
+            f"unknown tissue {name!r} (see 'tissuesim tissues'; known: {', '.join(lib)})"
+        )
+    entry = lib[name]
+    if not entry.status.usable and not force:
+        raise LibraryError(
+            f"tissue {name!r} is marked unusable: {entry.status.reason} "
+            "(use --force to run it anyway)"
+        )
+    return entry
+
+
+# ------------------------------------------------------------ plausibility
+def check(entry_list: list[Entry], dt: float = CHECK_DT) -> dict[str, Status]:
+    """Run every entry through its own protocols at ``dt`` [s].
+
+    Entries of one model are simulated together (one vectorised element per
+    entry and protocol) on a common time grid; each element's depth follows
+    its own protocol and is held at its last depth after it ends.
+    """
+    jobs: dict[str, list[tuple[Entry, History, ModelParams]]] = {}
+    out: dict[str, Status] = {}
+    for e in entry_list:
+        try:
+            params = e.model_params()
+        except TissueSimError as exc:
+            out[e.name] = Status(False, str(exc))
+            continue
+        for h in e.histories(dt):
+            jobs.setdefault(e.model, []).append((e, h, params))
+    peaks: dict[str, list[float]] = {}
+    failures: dict[str, str] = {}
+    for group in jobs.values():
+        t_end = max(h.t[-1] for _, h, _ in group)
+        t = np.arange(0.0, t_end + 0.5 * dt, dt)
+        x = np.column_stack([np.interp(t, h.t, h.x) for _, h, _ in group])
+        net = Network.concat([p.network() for _, _, p in group])
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                forces = simulate_batch(net, t, x)
+            except ModelValidityError:
+                forces = _per_element(group, t, x)
+        for j, (e, h, _) in enumerate(group):
+            f = forces[t <= h.t[-1] + 0.5 * dt, j]
+            if not np.all(np.isfinite(f)):
+                failures[e.name] = (
+                    f"force not finite under its {h.description['protocol']} protocol"
+                )
+            peaks.setdefault(e.name, []).append(float(np.max(np.abs(f))))
+    lo, hi = PLAUSIBLE_FORCE_N
+    for e in entry_list:
+        if e.name in out:
+            continue
+        if e.name in failures:
+            out[e.name] = Status(False, failures[e.name])
+            continue
+        peak = max(peaks[e.name])
+        if not lo <= peak <= hi:
+            out[e.name] = Status(
+                False, f"peak force {peak:.3g} N under its own protocol is outside {lo:g}..{hi:g} N"
+            )
+        else:
+            out[e.name] = Status(True, f"peak force {peak:.4g} N under its own protocol")
+    return out
+
+
+def _per_element(group, t, x) -> np.ndarray:
+    """Fallback when one element overflows: simulate each alone, NaN on failure."""
+    cols = []
+    for j, (_, _, p) in enumerate(group):
+        try:
+            cols.append(simulate_batch(p.network(), t, x[:, j]).ravel())
+        except ModelValidityError:
+            cols.append(np.full(t.size, np.nan))
+    return np.column_stack(cols)
