@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from tissuesim.errors import LibraryError, ModelValidityError, TissueSimError
-from tissuesim.protocols import History, cycles, ideal_step, ramp_hold
+from tissuesim.protocols import History, cycles, from_samples, ideal_step, ramp_hold
 from tissuesim.rheology import ModelParams, Network, model_class
 from tissuesim.simulate import simulate_batch
 
@@ -212,26 +212,29 @@ def get(name: str, force: bool = False) -> Entry:
 
 
 # ------------------------------------------------------------ plausibility
-def check(entry_list: list[Entry], dt: float = CHECK_DT) -> dict[str, Status]:
-    """Run every entry through its own protocols at ``dt`` [s].
+@dataclass(frozen=True, eq=False)
+class ProtocolRun:
+    """One entry under one of its protocols: history and forces [N] (NaN if it overflowed)."""
 
-    Entries of one model are simulated together (one vectorised element per
-    entry and protocol) on a common time grid; each element's depth follows
-    its own protocol and is held at its last depth after it ends.
+    entry: Entry
+    history: History
+    force: np.ndarray
+
+
+def run_protocols(entry_list: list[Entry], dt: float = CHECK_DT) -> list[ProtocolRun]:
+    """Simulate every entry under each of its own protocols at ``dt`` [s].
+
+    Entries of one model run together (one vectorised element per entry and
+    protocol) on a common grid; each element follows its own protocol and is
+    held at its last depth after it ends (those samples are dropped).
     """
-    jobs: dict[str, list[tuple[Entry, History, ModelParams]]] = {}
-    out: dict[str, Status] = {}
+    groups: dict[str, list[tuple[Entry, History, ModelParams]]] = {}
     for e in entry_list:
-        try:
-            params = e.model_params()
-        except TissueSimError as exc:
-            out[e.name] = Status(False, str(exc))
-            continue
+        params = e.model_params()
         for h in e.histories(dt):
-            jobs.setdefault(e.model, []).append((e, h, params))
-    peaks: dict[str, list[float]] = {}
-    failures: dict[str, str] = {}
-    for group in jobs.values():
+            groups.setdefault(e.model, []).append((e, h, params))
+    runs = []
+    for group in groups.values():
         t_end = max(h.t[-1] for _, h, _ in group)
         t = np.arange(0.0, t_end + 0.5 * dt, dt)
         x = np.column_stack([np.interp(t, h.t, h.x) for _, h, _ in group])
@@ -242,27 +245,42 @@ def check(entry_list: list[Entry], dt: float = CHECK_DT) -> dict[str, Status]:
             except ModelValidityError:
                 forces = _per_element(group, t, x)
         for j, (e, h, _) in enumerate(group):
-            f = forces[t <= h.t[-1] + 0.5 * dt, j]
-            if not np.all(np.isfinite(f)):
-                failures[e.name] = (
-                    f"force not finite under its {h.description['protocol']} protocol"
-                )
-            peaks.setdefault(e.name, []).append(float(np.max(np.abs(f))))
-    lo, hi = PLAUSIBLE_FORCE_N
+            keep = t <= h.t[-1] + 0.5 * dt
+            runs.append(
+                ProtocolRun(e, from_samples(t[keep], x[keep, j], h.description), forces[keep, j])
+            )
+    return runs
+
+
+def check(entry_list: list[Entry], dt: float = CHECK_DT) -> dict[str, Status]:
+    """Plausibility status of each entry: finite, peak force in ``PLAUSIBLE_FORCE_N``."""
+    out: dict[str, Status] = {}
+    runnable = []
     for e in entry_list:
+        try:
+            e.model_params()
+            runnable.append(e)
+        except TissueSimError as exc:
+            out[e.name] = Status(False, str(exc))
+    peaks: dict[str, list[float]] = {}
+    for run in run_protocols(runnable, dt):
+        name = run.entry.name
+        if not np.all(np.isfinite(run.force)):
+            proto = run.history.description["protocol"]
+            out[name] = Status(False, f"force not finite under its {proto} protocol")
+        peaks.setdefault(name, []).append(float(np.max(np.abs(run.force))))
+    lo, hi = PLAUSIBLE_FORCE_N
+    for e in runnable:
         if e.name in out:
             continue
-        if e.name in failures:
-            out[e.name] = Status(False, failures[e.name])
-            continue
         peak = max(peaks[e.name])
-        if not lo <= peak <= hi:
+        if lo <= peak <= hi:
+            out[e.name] = Status(True, f"peak force {peak:.4g} N under its own protocol")
+        else:
             out[e.name] = Status(
                 False, f"peak force {peak:.3g} N under its own protocol is outside {lo:g}..{hi:g} N"
             )
-        else:
-            out[e.name] = Status(True, f"peak force {peak:.4g} N under its own protocol")
-    return out
+    return {e.name: out[e.name] for e in entry_list}
 
 
 def _per_element(group, t, x) -> np.ndarray:

@@ -151,8 +151,9 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        tail = f" -> {out_csv}" + (f", {out_png}" if out_png else "")
         print(
-            f"{label}: peak {response.peak_force:.4g} N, final {response.final_force:.4g} N over {history.duration:.4g} s -> {out_csv}"
-            + (f", {out_png}" if out_png else "")
+            f"{label}: peak {response.peak_force:.4g} N, final {response.final_force:.4g} N "
+            f"over {history.duration:.4g} s{tail}"
         )
     return 0

@@ -18,9 +18,8 @@ def run(args) -> int:
         return 0
     print(f"{'name':34s} {'model':19s} {'kind':8s} {'usable':6s} source")
     for e in lib.values():
-        print(
-            f"{e.name:34s} {e.model:19s} {e.kind:8s} {'yes' if e.status.usable else 'NO':6s} {e.source}"
-        )
+        usable = "yes" if e.status.usable else "NO"
+        print(f"{e.name:34s} {e.model:19s} {e.kind:8s} {usable:6s} {e.source}")
         params = ", ".join(f"{k}={v:.6g}" for k, v in e.params.items())
         print(f"{'':34s} {params}")
         if not e.status.usable:

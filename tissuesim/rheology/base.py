@@ -11,6 +11,7 @@ import numpy as np
 
 from tissuesim.errors import ParameterError
 from tissuesim.rheology.network import Network
+from tissuesim.units import parameter_dimension, si_unit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,7 +29,6 @@ class ModelParams(ABC):
     description: ClassVar[str]
     positive: ClassVar[tuple[str, ...]] = ()
     nonnegative: ClassVar[tuple[str, ...]] = ()
-    units: ClassVar[dict[str, str]] = {}
 
     def __post_init__(self) -> None:
         for field, value in self.as_dict().items():
@@ -37,13 +37,9 @@ class ModelParams(ABC):
             if not math.isfinite(value):
                 raise ParameterError(field, f"must be finite, got {value}")
             if field in self.positive and not value > 0:
-                raise ParameterError(
-                    field, f"must be > 0 [{self.units.get(field, '')}], got {value}"
-                )
+                raise ParameterError(field, f"must be > 0 [{_unit(field)}], got {value}")
             if field in self.nonnegative and not value >= 0:
-                raise ParameterError(
-                    field, f"must be >= 0 [{self.units.get(field, '')}], got {value}"
-                )
+                raise ParameterError(field, f"must be >= 0 [{_unit(field)}], got {value}")
 
     # ------------------------------------------------------------ mapping
     def as_dict(self) -> dict[str, float]:
@@ -92,6 +88,10 @@ class ModelParams(ABC):
     @property
     def is_linear(self) -> bool:
         return self.network().is_linear
+
+
+def _unit(name: str) -> str:
+    return si_unit(parameter_dimension(name))
 
 
 def _as_float(name: str, value: object) -> float:

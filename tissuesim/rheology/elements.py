@@ -76,6 +76,7 @@ class Elements:
         self._dr = np.empty(n)
         self._r = np.zeros(n)
         self._tmp = np.empty(n)
+        self._engaged_buf = np.zeros(n, dtype=bool)
         self._neg_kbh = np.empty_like(self._k_over_b)
         self._kbh_h: float | None = None  # dt for which _neg_kbh is valid
         self._phi_h: float | None = None  # dt for which the linear _phi is valid
@@ -160,6 +161,9 @@ class Elements:
             self.force[:] = self.branch_forces[0]
             for row in self.branch_forces[1:]:
                 self.force += row
+            if self._gated:  # a branch pushes on the surface only once engaged
+                np.greater(self.x0, self._delta, out=self._engaged_buf)
+                self.force *= self._engaged_buf
         else:
             self.force.fill(0.0)
 

@@ -25,7 +25,6 @@ class Kelvin(LinearModel):
     name = "kelvin"
     description = "standard linear solid: k0 parallel to Maxwell(k1, b1) (Eq. 1.9)"
     positive = ("k0", "k1", "b1")
-    units = {"k0": "N/m", "k1": "N/m", "b1": "N s/m"}
 
     def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         k0, k1, b1 = self.k0, self.k1, self.b1

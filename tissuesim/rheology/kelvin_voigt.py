@@ -25,7 +25,6 @@ class KelvinVoigt(LinearModel):
     name = "kelvin-voigt"
     description = "spring parallel to damper (Eq. 1.6)"
     positive = ("k", "b")
-    units = {"k": "N/m", "b": "N s/m"}
 
     def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([self.b, self.k]), np.array([1.0])

@@ -22,7 +22,6 @@ class Maxwell(LinearModel):
     name = "maxwell"
     description = "spring in series with damper (Eq. 1.7)"
     positive = ("k", "b")
-    units = {"k": "N/m", "b": "N s/m"}
 
     def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([self.k * self.b, 0.0]), np.array([self.b, self.k])

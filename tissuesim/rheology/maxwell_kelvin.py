@@ -43,7 +43,6 @@ class MaxwellKelvin(LinearModel):
     name = "maxwell-kelvin"
     description = "Kelvin(k0, k1, b1) in series with Maxwell(k2, b2) (Eq. 1.10)"
     positive = ("k0", "k1", "b1", "k2", "b2")
-    units = {"k0": "N/m", "k1": "N/m", "b1": "N s/m", "k2": "N/m", "b2": "N s/m"}
 
     def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         k0, k1, b1, k2, b2 = self.k0, self.k1, self.b1, self.k2, self.b2

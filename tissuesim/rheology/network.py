@@ -6,7 +6,7 @@ a parallel network driven by the indentation depth ``x0`` [m]:
 .. math::
 
     F = k_0 x_0 e^{\\kappa_0 x_0} + b_0 \\dot x_0
-        + \\sum_j k_j d_j e^{\\kappa_j d_j},
+        + H(x_0 - \\delta) \\sum_j k_j d_j e^{\\kappa_j d_j},
     \\qquad
     \\dot d_j = \\dot r - \\frac{k_j}{b_j} d_j e^{\\kappa_j d_j},
     \\qquad r = \\max(x_0 - \\delta, 0)

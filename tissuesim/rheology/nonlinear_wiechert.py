@@ -37,10 +37,6 @@ class NonlinearWiechert(ModelParams):
     description = "8-parameter nonlinear Wiechert, exponential springs (Eqs. 4.14-4.16)"
     positive = ("k0", "k1", "k2", "b1", "b2")
     nonnegative = ("kappa0", "kappa1", "kappa2")
-    units = {
-        "k0": "N/m", "k1": "N/m", "k2": "N/m", "b1": "N s/m", "b2": "N s/m",
-        "kappa0": "1/m", "kappa1": "1/m", "kappa2": "1/m",
-    }  # fmt: skip
 
     def network(self) -> Network:
         return Network.single(

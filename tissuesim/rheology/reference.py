@@ -73,7 +73,8 @@ def _network(model: ModelParams):
 
     def force(u, xj, v):  # Eq. 4.16 (+ b0 for Kelvin-Voigt)
         r = max(u - delta, 0.0)
-        return k0 * u * np.exp(kappa0 * u) + b0 * v + float(np.sum(spring(r - xj)))
+        engaged = 1.0 if u > delta else 0.0
+        return k0 * u * np.exp(kappa0 * u) + b0 * v + engaged * float(np.sum(spring(r - xj)))
 
     return rhs, force, net.nb
 

@@ -6,7 +6,9 @@ springs are 0 below the depth ``delta`` and ``K_j`` beyond it.
 
 Interpretation (the thesis is ambiguous here, see THESIS.md section 2): we take
 the Maxwell branches to be driven by the depth beyond ``delta``,
-``r = max(x0 - delta, 0)``, so the force is continuous and the model is passive.
+``r = max(x0 - delta, 0)``: below ``delta`` they neither move with the surface
+nor push on it (they relax on their own), so the force is continuous and the
+model is passive (``tests/test_elements.py`` checks the energy balance).
 Read literally, Eq. 4.13 switches a spring on at depth ``delta`` with the full
 extension ``delta`` already applied, which makes the force jump by
 ``K_j delta`` and creates energy. Both readings agree for ``delta = 0``.
@@ -42,10 +44,6 @@ class TwoPhaseWiechert(ModelParams):
     )
     positive = ("k0", "k1", "k2", "b1", "b2")
     nonnegative = ("kappa0", "delta")
-    units = {
-        "k0": "N/m", "k1": "N/m", "k2": "N/m", "b1": "N s/m", "b2": "N s/m",
-        "kappa0": "1/m", "delta": "m",
-    }  # fmt: skip
 
     def network(self) -> Network:
         return Network.single(

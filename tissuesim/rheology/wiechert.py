@@ -28,7 +28,6 @@ class Wiechert(LinearModel):
     description = "linear Wiechert: k0 parallel to Maxwell(k1, b1) and Maxwell(k2, b2) (Eq. 1.11)"
     positive = ("k1", "k2", "b1", "b2")
     nonnegative = ("k0",)
-    units = {"k0": "N/m", "k1": "N/m", "k2": "N/m", "b1": "N s/m", "b2": "N s/m"}
 
     def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         k0, k1, k2, b1, b2 = self.k0, self.k1, self.k2, self.b1, self.b2

@@ -1,0 +1,153 @@
+"""The vectorised engine: accuracy, order, stability, tangents, passivity."""
+
+import numpy as np
+import pytest
+
+from tissuesim.errors import ModelValidityError
+from tissuesim.protocols import cycles, ideal_step, ramp_hold
+from tissuesim.rheology import (
+    Elements,
+    Kelvin,
+    KelvinVoigt,
+    Maxwell,
+    MaxwellKelvin,
+    Network,
+    NonlinearWiechert,
+    TwoPhaseWiechert,
+    Wiechert,
+)
+from tissuesim.rheology.reference import reference_force
+from tissuesim.simulate import simulate, simulate_batch
+
+LIVER = NonlinearWiechert(  # Table 4.4, nonlinear
+    k0=2.03, k1=0.438, k2=0.102, b1=5073.0, b2=39.24, kappa0=909.9, kappa1=1522.0, kappa2=81.18
+)
+SAMPLE_12 = NonlinearWiechert(  # Table 6.3, sample 12: the stiffest published branches
+    k0=18.79, k1=5.65, k2=0.17, b1=0.29, b2=0.07, kappa0=226.61, kappa1=355.52, kappa2=431.72
+)
+SAMPLE_8 = NonlinearWiechert(  # Table 6.3, sample 8
+    k0=63.95, k1=0.48, k2=3.44e-5, b1=0.61, b2=9.07, kappa0=9.94, kappa1=990.62, kappa2=59.83
+)
+
+
+@pytest.mark.parametrize("model", [LIVER, SAMPLE_12, SAMPLE_8])
+def test_nonlinear_matches_solve_ivp_at_1ms(model):
+    h = ramp_hold(4e-3, 750e-3 / 60, 3.0, 1e-3)
+    f = simulate(model, h).force
+    ref = reference_force(model, h)
+    assert np.max(np.abs(f - ref)) / np.max(np.abs(ref)) < 1e-4
+
+
+def test_convergence_order_is_two():
+    """Documented in elements.py: exponential Rosenbrock-Euler, second order."""
+    model = SAMPLE_8
+    coarse = 8e-3
+    h_ref = ramp_hold(4e-3, 12.5e-3, 1.0, coarse)  # knots on every grid below
+    ref = reference_force(model, h_ref, rtol=1e-12, atol=1e-16)
+    errors = []
+    for dt in (coarse, coarse / 2, coarse / 4, coarse / 8):
+        h = ramp_hold(4e-3, 12.5e-3, 1.0, dt)
+        f = simulate(model, h).force
+        on_ref = np.isin(np.round(h.t / coarse, 9), np.round(h_ref.t / coarse, 9))
+        errors.append(np.max(np.abs(f[on_ref] - ref)))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all((orders > 1.8) & (orders < 2.3)), orders
+
+
+def test_stiff_branch_relaxes_without_oscillation_at_1ms():
+    """lam*dt >> 1: the step is a Newton step onto equilibrium; no ringing."""
+    stiff = NonlinearWiechert(
+        k0=10.0, k1=500.0, k2=200.0, b1=1e-3, b2=1e-4, kappa0=200.0, kappa1=800.0, kappa2=500.0
+    )
+    h = ideal_step(4e-3, 0.5, 1e-3)
+    f = simulate(stiff, h).force
+    assert np.all(np.diff(f) <= 1e-15)  # monotone relaxation
+    equilibrium = stiff.k0 * 4e-3 * np.exp(stiff.kappa0 * 4e-3)
+    assert f[-1] == pytest.approx(equilibrium, rel=1e-9)
+
+
+def test_sample_12_hold_is_monotone():
+    f = simulate(SAMPLE_12, ramp_hold(4e-3, 50e-3, 30.0, 1e-3)).force
+    hold = f[81:]
+    assert np.all(np.diff(hold) <= 0)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [LIVER, SAMPLE_12, Wiechert(k0=4.86, k1=57.81, k2=53.32, b1=9987, b2=10464),
+     TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=800.9, b2=0.093, kappa0=601.1, delta=1.8e-3),
+     KelvinVoigt(k=100.0, b=3.0)],
+)  # fmt: skip
+def test_tangent_stiffness_equals_finite_difference(model):
+    h = ramp_hold(3e-3, 10e-3, 0.2, 1e-3)
+    n = h.t.size - 1
+    eps = 1e-8
+    out = {}
+    for sign in (-1, 0, 1):
+        e = Elements(model.network())
+        for i in range(n):
+            e.step(h.x[i], h.t[i] - h.t[i - 1] if i else 0.0)
+        e.step(h.x[n] + sign * eps, h.t[n] - h.t[n - 1])
+        out[sign] = (e.force[0], e.tangent_stiffness()[0], e.instantaneous_stiffness()[0])
+    fd = (out[1][0] - out[-1][0]) / (2 * eps)
+    assert out[0][1] == pytest.approx(fd, rel=1e-6)
+    # instantaneous: dampers frozen, i.e. a jump (dt = 0) from the same state
+    e0, e1 = Elements(model.network()), Elements(model.network())
+    for e in (e0, e1):
+        for i in range(n + 1):
+            e.step(h.x[i], h.t[i] - h.t[i - 1] if i else 0.0)
+    e1.step(h.x[n] + eps, 0.0)
+    fd0 = (e1.force[0] - e0.force[0]) / eps
+    assert e0.instantaneous_stiffness()[0] == pytest.approx(fd0, rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [KelvinVoigt(k=100.0, b=3.0), Maxwell(k=100.0, b=20.0), Kelvin(k0=50.0, k1=100.0, b1=30.0),
+     MaxwellKelvin(k0=50.0, k1=100.0, b1=30.0, k2=80.0, b2=200.0),
+     Wiechert(k0=4.86, k1=57.81, k2=53.32, b1=99.87, b2=10.464), LIVER, SAMPLE_12,
+     TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=80.09, b2=0.093, kappa0=601.1, delta=1.8e-3)],
+)  # fmt: skip
+def test_passivity_over_loading_unloading_cycles(model):
+    """Work in = energy stored at the end + energy dissipated by the dampers, and >= 0."""
+    h = cycles(4e-3, 5e-3, 2, 1e-4, hold=0.3)
+    e = Elements(model.network())
+    n = h.t.size
+    force, power = np.empty(n), np.empty(n)
+    for i in range(n):
+        e.step(h.x[i], h.t[i] - h.t[i - 1] if i else 0.0)
+        force[i], power[i] = e.force[0], e.dissipation_power()[0]
+    dx, dt = np.diff(h.x), np.diff(h.t)
+    work = np.sum(0.5 * (force[1:] + force[:-1]) * dx)
+    if isinstance(model, KelvinVoigt):  # damper power is constant over each step
+        dissipated = np.sum(power[1:] * dt)
+    else:
+        dissipated = np.sum(0.5 * (power[1:] + power[:-1]) * dt)
+    stored = e.stored_energy()[0]
+    assert work >= 0 and dissipated >= 0
+    assert work - stored == pytest.approx(dissipated, rel=2e-3)
+
+
+def test_overflow_is_a_validity_error():
+    absurd = LIVER.replace(kappa0=1e6)
+    with pytest.raises(ModelValidityError, match="outside the model's validity"):
+        simulate(absurd, ramp_hold(4e-3, 1e-2, 0.1, 1e-3))
+
+
+def test_batch_of_different_sets_equals_one_by_one():
+    models = [LIVER, SAMPLE_12, SAMPLE_8]
+    h = ramp_hold(4e-3, 750e-3 / 60, 1.0, 1e-3)
+    batch = simulate_batch(
+        Network.concat([m.network() for m in models]), h.t, np.tile(h.x[:, None], 3)
+    )
+    for j, m in enumerate(models):
+        assert np.array_equal(batch[:, j], simulate(m, h).force)
+
+
+def test_homogeneous_grid_equals_single_element():
+    """Compact (broadcast) parameters give exactly the single-element result."""
+    h = ramp_hold(4e-3, 100e-3 / 60, 1.0, 1e-3)
+    net = LIVER.network().scaled(1e-6).tile(64)
+    f = simulate_batch(net, h.t, np.tile(h.x[:, None], 64))
+    single = simulate(LIVER, h).force * 1e-6
+    assert np.allclose(f, single[:, None], rtol=1e-13, atol=0)

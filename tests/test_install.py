@@ -1,0 +1,48 @@
+"""A non-editable install, run from outside the checkout, finds all its data."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def venv(tmp_path_factory):
+    root = tmp_path_factory.mktemp("install")
+    wheels = root / "wheels"
+    run = lambda *cmd: subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=root)  # noqa: E731
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(REPO))
+    env = root / "venv"
+    # dependencies come from the outer environment; tissuesim itself from the wheel
+    run(sys.executable, "-m", "venv", "--system-site-packages", str(env))
+    py = env / "bin" / "python"
+    wheel = next(wheels.glob("tissuesim-*.whl"))
+    run(str(py), "-m", "pip", "install", "--no-deps", "--force-reinstall", "-q", str(wheel))
+    return root, env
+
+
+def test_wheel_install_finds_data_models_and_scenes(venv):
+    root, env = venv
+    py = str(env / "bin" / "python")
+    code = (
+        "import json, tissuesim, tissuesim.paths as p, tissuesim.library as l;"
+        "print(json.dumps([tissuesim.__file__, str(p.MODELS_PATH), str(p.SCENES_PATH),"
+        " (p.MODELS_PATH / 'README.md').is_file(), len(l.entries())]))"
+    )
+    out = subprocess.run([py, "-c", code], check=True, capture_output=True, text=True, cwd=root)
+    pkg, models, scenes, has_readme, n = json.loads(out.stdout)
+    assert str(env) in pkg and str(env) in models and str(env) in scenes
+    assert has_readme and n >= 25
+
+
+def test_installed_console_script_runs_the_main_job(venv):
+    root, env = venv
+    cmd = [str(env / "bin" / "tissuesim"), "simulate", "--hold", "2s", "--json"]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=root)
+    summary = json.loads(out.stdout)
+    assert summary["tissue"] == "beef-liver-nonlinear"
+    assert (root / "tissuesim-out" / "simulate.csv").is_file()

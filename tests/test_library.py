@@ -1,0 +1,95 @@
+"""The tissue library: table consistency, plausibility, stability of every entry."""
+
+import numpy as np
+import pytest
+
+from tissuesim import library
+from tissuesim.errors import LibraryError
+
+
+@pytest.fixture(scope="module")
+def lib():
+    return library.entries()
+
+
+@pytest.fixture(scope="module")
+def runs(lib):
+    usable = [e for e in lib.values() if e.status.usable]
+    return library.run_protocols(usable, dt=1e-3)
+
+
+def test_every_table_is_present(lib):
+    tables = {e.source.split(",")[0].split(" (")[0] for e in lib.values()}
+    assert tables == {f"Table {t}" for t in ("4.1", "4.3", "4.4", "4.5", "4.6", "6.1", "6.3")}
+    counts = {
+        t: sum(e.source.startswith(f"Table {t}") for e in lib.values())
+        for t in ("4.3", "6.1", "6.3")
+    }
+    assert counts == {"4.3": 7, "6.1": 5, "6.3": 7}
+
+
+def test_table_4_3_average_row_is_the_mean_of_its_rows(lib):
+    rows = [lib[f"beef-liver-{s}"] for s in "ABCDEF"]
+    avg = lib["beef-liver-average"]
+    for name in ("k0", "k1", "k2", "b1", "b2"):
+        mean = np.mean([r.params[name] for r in rows])
+        assert avg.params[name] == pytest.approx(mean, abs=0.06, rel=1e-3)  # printed to 0.1
+    surfaces = np.mean([r.extra["specimen_area_m2"] for r in rows])
+    assert avg.extra["specimen_area_m2"] == pytest.approx(surfaces, rel=1e-4)
+
+
+def test_table_4_6_is_table_4_4_over_the_reference_surface(lib):
+    lumped, specific = lib["beef-liver-nonlinear"], lib["beef-liver-nonlinear-specific"]
+    for name in ("k0", "k1", "k2"):  # printed values; the dampings are garbled in the source
+        assert specific.params[name] == pytest.approx(lumped.params[name] / 4e-4, rel=1e-3)
+    for name in ("kappa0", "kappa1", "kappa2"):
+        assert specific.params[name] == lumped.params[name]
+    # Eq. 4.9-4.10 round trip through the entry API
+    back = specific.model_params(4e-4).as_dict()
+    for name, value in lumped.params.items():
+        assert back[name] == pytest.approx(value, rel=1e-3)
+
+
+def test_stored_status_equals_the_plausibility_check(lib):
+    """Keeps the data files honest: rerun scripts/check_library.py after a change."""
+    statuses = library.check(list(lib.values()))
+    for name, entry in lib.items():
+        assert (entry.status.usable, entry.status.reason) == (
+            statuses[name].usable,
+            statuses[name].reason,
+        ), name
+
+
+def test_absurd_entry_is_kept_but_refuses_to_run(lib):
+    e = lib["phase1-E-chicken-liver"]  # kappa0 = 8830.2 1/m: about 1e13 N at 4 mm
+    assert not e.status.usable and "outside" in e.status.reason
+    with pytest.raises(LibraryError, match="unusable"):
+        library.get(e.name)
+    assert library.get(e.name, force=True) is e
+
+
+def test_every_usable_entry_runs_its_protocols_stably_at_1ms(runs):
+    assert len(runs) >= 30
+    for run in runs:
+        f, h = run.force, run.history
+        assert np.all(np.isfinite(f)), run.entry.name
+        # under a hold at constant depth every model relaxes monotonically
+        # (non-increasing force): an unstable integrator would oscillate here
+        hold = h.x == h.x.max()
+        if h.description.get("hold_s", 0) > 0:
+            held = f[np.flatnonzero(hold)[1:]]
+            assert np.all(np.diff(held) <= 1e-12 * np.abs(held).max()), run.entry.name
+
+
+def test_unknown_tissue_is_a_library_error():
+    with pytest.raises(LibraryError, match="unknown tissue 'pork'"):
+        library.get("pork")
+
+
+def test_user_library_is_searched(tmp_path, monkeypatch):
+    (tmp_path / "mine.json").write_text(
+        '{"entries": [{"name": "my-gel", "model": "kelvin", "params": {"k0": 1, "k1": 2, "b1": 3},'
+        ' "area_m2": 1e-4, "source": "my lab", "status": {"usable": true, "reason": "fit"}}]}'
+    )
+    monkeypatch.setenv(library.USER_LIBRARY_ENV, str(tmp_path))
+    assert library.get("my-gel").model_params().k1 == 2.0
