@@ -93,3 +93,18 @@ def test_user_library_is_searched(tmp_path, monkeypatch):
     )
     monkeypatch.setenv(library.USER_LIBRARY_ENV, str(tmp_path))
     assert library.get("my-gel").model_params().k1 == 2.0
+
+
+def test_leong_set_reproduces_its_published_curve_fit(lib):
+    """Table 4.1: A = y0 k2, B = y0 k1, C = y0 k0, Y = k1/b1 (Eqs. 4.3-4.7), y0 = 7 mm.
+
+    X = k2/b2 is off by a factor of 10 from the printed 0.003606 1/s (THESIS.md
+    flags it as a typo); this test pins that inconsistency too.
+    """
+    e = lib["leong-liver"]
+    p, fit, y0 = e.params, e.extra["fit"], 7e-3
+    assert y0 * p["k2"] == pytest.approx(fit["A_N"], rel=2e-3)
+    assert y0 * p["k1"] == pytest.approx(fit["B_N"], rel=2e-3)
+    assert y0 * p["k0"] == pytest.approx(fit["C_N"], rel=2e-3)
+    assert p["k1"] / p["b1"] == pytest.approx(fit["Y_per_s"], rel=2e-3)
+    assert p["k2"] / p["b2"] == pytest.approx(10 * fit["X_per_s"], rel=2e-3)
