@@ -6,7 +6,6 @@ into place, so an error never leaves a half-written file behind.
 
 import contextlib
 import csv
-import json
 import os
 import tempfile
 from collections.abc import Iterator
@@ -63,11 +62,6 @@ def write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
     with atomic_path(path) as tmp:
         np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-
-
-def write_json(path: str | Path, payload: dict) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(payload, indent=2) + "\n")
 
 
 def read_si_curve(path: str | Path, require_force: bool = True) -> Curve:
