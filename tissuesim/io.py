@@ -116,3 +116,71 @@ def read_si_curve(path: str | Path, require_force: bool = True) -> Curve:
         i = int(np.argmax(np.diff(t) <= 0)) + 3
         raise ProtocolError(f"{p}: line {i}: time_s does not increase strictly")
     return Curve(t=t, x=data["depth_m"], f=data.get("force_N"), source=str(p))
+
+
+# measured-machine format: metadata lines, then "Time (s),Compression (mm),Load (N),..."
+_MEASURED_COLUMNS = {"Time (s)": 1.0, "Compression (mm)": 1e-3, "Load (N)": 1.0}
+
+
+def read_measured_curve(path: str | Path) -> Curve:
+    """Read a testing-machine export (e.g. the shared Ecoflex 00-30 ramp), converted to SI.
+
+    Metadata lines before the header are skipped; the header must hold the
+    columns ``Time (s)``, ``Compression (mm)`` (positive = compressing) and
+    ``Load (N)`` (positive = compressive). Depth is converted mm -> m.
+
+    Raises:
+        DataFileError: no header with those columns, non-numeric data, too few rows.
+        ProtocolError: NaN/inf values or time not strictly increasing.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataFileError(f"{p}: no such file")
+    try:
+        lines = p.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"{p}: cannot read ({exc})") from None
+    start = next((i for i, line in enumerate(lines) if line.startswith("Time (s)")), None)
+    if start is None:
+        raise DataFileError(
+            f"{p}: no header with columns {', '.join(_MEASURED_COLUMNS)} (measured-machine format)"
+        )
+    header = [c.strip() for c in lines[start].split(",")]
+    missing = [c for c in _MEASURED_COLUMNS if c not in header]
+    if missing:
+        raise DataFileError(f"{p}: missing column {missing[0]!r} in the header")
+    rows = [line.split(",") for line in lines[start + 1 :] if line.strip()]
+    if len(rows) < 2:
+        raise DataFileError(f"{p}: needs at least 2 data rows, found {len(rows)}")
+    cols = {}
+    for name, factor in _MEASURED_COLUMNS.items():
+        j = header.index(name)
+        values = []
+        for i, row in enumerate(rows, start=start + 2):
+            try:
+                values.append(float(row[j]) * factor)
+            except (ValueError, IndexError):
+                raise DataFileError(f"{p}: line {i}, column {name!r} is not a number") from None
+        cols[name] = np.array(values)
+    t, x, f = cols["Time (s)"], cols["Compression (mm)"], cols["Load (N)"]
+    for name, values in (("Time (s)", t), ("Compression (mm)", x), ("Load (N)", f)):
+        if not np.all(np.isfinite(values)):
+            i = int(np.argmax(~np.isfinite(values))) + start + 2
+            raise ProtocolError(f"{p}: line {i}, column {name!r} is not finite")
+    if not np.all(np.diff(t) > 0):
+        i = int(np.argmax(np.diff(t) <= 0)) + start + 3
+        raise ProtocolError(f"{p}: line {i}: time does not increase strictly")
+    return Curve(t=t, x=x, f=f, source=str(p))
+
+
+def describe_curve(curve: Curve) -> dict:
+    """What a reader read: rows, duration [s], median sampling rate [Hz], peaks [N], [m]."""
+    dt = np.diff(curve.t)
+    return {
+        "file": curve.source,
+        "rows": int(curve.t.size),
+        "duration_s": float(curve.t[-1] - curve.t[0]),
+        "sampling_rate_Hz": float(1.0 / np.median(dt)),
+        "peak_force_N": None if curve.f is None else float(np.max(np.abs(curve.f))),
+        "peak_depth_m": float(np.max(curve.x)),
+    }
