@@ -145,10 +145,13 @@ def test_bad_history_files(content, tmp_path, capsys):
     assert capsys.readouterr().err.count("\n") == 1 and not out.exists()
 
 
-def test_no_traceback_from_the_console_script(tmp_path):
+@pytest.mark.parametrize(
+    "argv", [["--depth", "4"], ["--param", "kappa0=1e6/m"]], ids=["no-unit", "overflow"]
+)
+def test_no_traceback_from_the_console_script(tmp_path, argv):
     proc = subprocess.run(
-        [sys.executable, "-m", "tissuesim", "simulate", "--depth", "4"],
+        [sys.executable, "-m", "tissuesim", "simulate", *argv],
         capture_output=True, text=True, cwd=tmp_path,
     )  # fmt: skip
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert proc.stderr.strip().count("\n") == 0
+    assert proc.stderr.strip().count("\n") == 0, proc.stderr  # no RuntimeWarning either

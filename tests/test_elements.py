@@ -128,7 +128,6 @@ def test_passivity_over_loading_unloading_cycles(model):
     assert work - stored == pytest.approx(dissipated, rel=2e-3)
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered")
 def test_overflow_is_a_validity_error():
     absurd = LIVER.replace(kappa0=1e6)
     with pytest.raises(ModelValidityError, match="outside the model's validity"):

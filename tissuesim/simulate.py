@@ -57,6 +57,9 @@ def simulate_batch(network: Network, t: np.ndarray, x: np.ndarray) -> np.ndarray
     elements = Elements(network)
     out = np.empty((t.size, network.n))
     dts = np.diff(t, prepend=t[0])
-    for i in range(t.size):
-        out[i] = elements.step(x[i], dts[i])
+    # overflow is detected by the engine and raised as ModelValidityError;
+    # numpy's own RuntimeWarning would only add noise to that one message
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(t.size):
+            out[i] = elements.step(x[i], dts[i])
     return out
