@@ -5,7 +5,6 @@ into place, so an error never leaves a half-written file behind.
 """
 
 import contextlib
-import csv
 import os
 import tempfile
 from collections.abc import Iterator
@@ -73,49 +72,14 @@ def read_si_curve(path: str | Path, require_force: bool = True) -> Curve:
         DataFileError: missing file or column, non-numeric or empty data.
         ProtocolError: NaN/inf values or time not strictly increasing.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise DataFileError(f"{p}: no such file")
-    try:
-        with p.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{p}: cannot read ({exc})") from None
-    rows = [r for r in rows if r and any(c.strip() for c in r)]
-    if not rows:
+    p, lines = _read_lines(path)
+    if not lines:
         raise DataFileError(f"{p}: file is empty")
-    header = [c.strip() for c in rows[0]]
-    needed = list(SI_HEADER if require_force else SI_HEADER[:2])
-    missing = [c for c in needed if c not in header]
-    if missing:
-        raise DataFileError(
-            f"{p}: missing column {missing[0]!r} (header must contain {','.join(needed)}; "
-            f"found {','.join(header)})"
-        )
-    if len(rows) < 3:
-        raise DataFileError(f"{p}: needs at least 2 data rows, found {len(rows) - 1}")
-    cols = {name: header.index(name) for name in SI_HEADER if name in header}
-    data = {}
-    for name, j in cols.items():
-        values = []
-        for i, row in enumerate(rows[1:], start=2):
-            try:
-                values.append(float(row[j]))
-            except (ValueError, IndexError):
-                cell = row[j] if j < len(row) else ""
-                raise DataFileError(
-                    f"{p}: line {i}, column {name!r}: {cell!r} is not a number"
-                ) from None
-        data[name] = np.array(values)
-    for name, values in data.items():
-        if not np.all(np.isfinite(values)):
-            i = int(np.argmax(~np.isfinite(values))) + 2
-            raise ProtocolError(f"{p}: line {i}, column {name!r} is not finite")
-    t = data["time_s"]
-    if not np.all(np.diff(t) > 0):
-        i = int(np.argmax(np.diff(t) <= 0)) + 3
-        raise ProtocolError(f"{p}: line {i}: time_s does not increase strictly")
-    return Curve(t=t, x=data["depth_m"], f=data.get("force_N"), source=str(p))
+    needed = SI_HEADER if require_force else SI_HEADER[:2]
+    present = [c.strip() for c in lines[0].split(",")]
+    wanted = {name: 1.0 for name in SI_HEADER if name in needed or name in present}
+    data = _columns(p, lines, 0, wanted, f"header must contain {','.join(needed)}")
+    return Curve(t=data["time_s"], x=data["depth_m"], f=data.get("force_N"), source=str(p))
 
 
 # measured-machine format: metadata lines, then "Time (s),Compression (mm),Load (N),..."
@@ -133,44 +97,68 @@ def read_measured_curve(path: str | Path) -> Curve:
         DataFileError: no header with those columns, non-numeric data, too few rows.
         ProtocolError: NaN/inf values or time not strictly increasing.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise DataFileError(f"{p}: no such file")
-    try:
-        lines = p.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{p}: cannot read ({exc})") from None
+    p, lines = _read_lines(path)
     start = next((i for i, line in enumerate(lines) if line.startswith("Time (s)")), None)
     if start is None:
         raise DataFileError(
             f"{p}: no header with columns {', '.join(_MEASURED_COLUMNS)} (measured-machine format)"
         )
+    data = _columns(p, lines, start, _MEASURED_COLUMNS, "measured-machine format")
+    return Curve(t=data["Time (s)"], x=data["Compression (mm)"], f=data["Load (N)"], source=str(p))
+
+
+def _read_lines(path: str | Path) -> tuple[Path, list[str]]:
+    """The file's non-blank lines, or one clear error."""
+    p = Path(path)
+    if not p.is_file():
+        raise DataFileError(f"{p}: no such file")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"{p}: cannot read ({exc})") from None
+    return p, [line for line in text.splitlines() if line.strip()]
+
+
+def _columns(
+    p: Path, lines: list[str], start: int, wanted: dict[str, float], hint: str
+) -> dict[str, np.ndarray]:
+    """Columns ``wanted`` (name -> factor to SI) below the header at ``lines[start]``.
+
+    The first wanted column is time: it must increase strictly. Line numbers
+    in messages count non-blank lines from 1.
+    """
     header = [c.strip() for c in lines[start].split(",")]
-    missing = [c for c in _MEASURED_COLUMNS if c not in header]
+    missing = [c for c in wanted if c not in header]
     if missing:
-        raise DataFileError(f"{p}: missing column {missing[0]!r} in the header")
-    rows = [line.split(",") for line in lines[start + 1 :] if line.strip()]
+        raise DataFileError(
+            f"{p}: missing column {missing[0]!r} ({hint}; found {','.join(header)})"
+        )
+    rows = [line.split(",") for line in lines[start + 1 :]]
     if len(rows) < 2:
         raise DataFileError(f"{p}: needs at least 2 data rows, found {len(rows)}")
-    cols = {}
-    for name, factor in _MEASURED_COLUMNS.items():
+    first = start + 2  # line number of the first data row
+    data = {}
+    for name, factor in wanted.items():
         j = header.index(name)
         values = []
-        for i, row in enumerate(rows, start=start + 2):
+        for i, row in enumerate(rows, start=first):
             try:
                 values.append(float(row[j]) * factor)
             except (ValueError, IndexError):
-                raise DataFileError(f"{p}: line {i}, column {name!r} is not a number") from None
-        cols[name] = np.array(values)
-    t, x, f = cols["Time (s)"], cols["Compression (mm)"], cols["Load (N)"]
-    for name, values in (("Time (s)", t), ("Compression (mm)", x), ("Load (N)", f)):
+                cell = row[j].strip() if j < len(row) else ""
+                raise DataFileError(
+                    f"{p}: line {i}, column {name!r}: {cell!r} is not a number"
+                ) from None
+        values = np.array(values)
         if not np.all(np.isfinite(values)):
-            i = int(np.argmax(~np.isfinite(values))) + start + 2
+            i = int(np.argmax(~np.isfinite(values))) + first
             raise ProtocolError(f"{p}: line {i}, column {name!r} is not finite")
-    if not np.all(np.diff(t) > 0):
-        i = int(np.argmax(np.diff(t) <= 0)) + start + 3
-        raise ProtocolError(f"{p}: line {i}: time does not increase strictly")
-    return Curve(t=t, x=x, f=f, source=str(p))
+        data[name] = values
+    time_name = next(iter(wanted))
+    if not np.all(np.diff(data[time_name]) > 0):
+        i = int(np.argmax(np.diff(data[time_name]) <= 0)) + first + 1
+        raise ProtocolError(f"{p}: line {i}: {time_name} does not increase strictly")
+    return data
 
 
 def describe_curve(curve: Curve) -> dict:
