@@ -239,11 +239,10 @@ def run_protocols(entry_list: list[Entry], dt: float = CHECK_DT) -> list[Protoco
         t = np.arange(0.0, t_end + 0.5 * dt, dt)
         x = np.column_stack([np.interp(t, h.t, h.x) for _, h, _ in group])
         net = Network.concat([p.network() for _, _, p in group])
-        with np.errstate(over="ignore", invalid="ignore"):
-            try:
-                forces = simulate_batch(net, t, x)
-            except ModelValidityError:
-                forces = _per_element(group, t, x)
+        try:  # simulate_batch already keeps numpy's overflow warnings quiet
+            forces = simulate_batch(net, t, x)
+        except ModelValidityError:
+            forces = _per_element(group, t, x)
         for j, (e, h, _) in enumerate(group):
             keep = t <= h.t[-1] + 0.5 * dt
             runs.append(
