@@ -1,6 +1,7 @@
 """The tissue's pieces without a scene: grid, indenter shapes, membrane, contact kernel."""
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -17,6 +18,9 @@ from tissuesim.tissue.shapes import POLYTOPE, SPHERE, Shape, lowest_points
 
 LIVER = NonlinearWiechert(  # Table 4.4, nonlinear
     k0=2.03, k1=0.438, k2=0.102, b1=5073.0, b2=39.24, kappa0=909.9, kappa1=1522.0, kappa2=81.18
+)
+SAMPLE_12 = NonlinearWiechert(  # Table 6.3, sample 12: the stiffest published branches
+    k0=18.79, k1=5.65, k2=0.17, b1=0.29, b2=0.07, kappa0=226.61, kappa1=355.52, kappa2=431.72
 )
 
 
@@ -130,38 +134,123 @@ def test_contact_wrench_is_the_sum_of_the_node_forces(rng):
     assert np.allclose(K, (w.T * tangent[on]) @ w, rtol=1e-12)
 
 
-def _contact(net, s_history, dt):
-    """Drive ``contact_advance`` through surface depths ``s_history`` ``(T, n)``."""
+class _Step(NamedTuple):
+    x: np.ndarray  # node depths [m]
+    force: np.ndarray  # [N]
+    touch: np.ndarray  # in contact (1)
+    tangent: np.ndarray  # consistent tangent [N/m]
+    rate: np.ndarray  # depth rate [m/s]
+    d: np.ndarray  # branch extensions [m]
+    branch_forces: np.ndarray  # [N]
+    fast: np.ndarray  # taken by the vectorised fast pass (1)
+
+
+def _contact(net, s_history, dt, jumps=()):
+    """Drive ``contact_advance`` through surface depths ``s_history`` ``(T, n)``, steps of
+    ``dt`` [s] (0 at sample 0 and at the samples ``jumps``: ideal steps)."""
     e = Elements(net)
     touch = np.zeros(net.n, dtype=np.uint8)
     totals, scratch = np.zeros(2), kernel.contact_scratch(net.n, net.nb)
     out = []
     for k, s in enumerate(s_history):
-        code = kernel.contact_advance(np.ascontiguousarray(s), dt if k else 0.0, e.pe, e.pb,
-                                      e.pid, e.gated, e.se, e.sb, touch, totals,
-                                      scratch)  # fmt: skip
+        h = 0.0 if k == 0 or k in jumps else dt
+        code = kernel.contact_advance(np.ascontiguousarray(s), h, e.pe, e.pb, e.pid, e.gated,
+                                      e.se, e.sb, touch, totals, scratch)  # fmt: skip
         assert code == 0
         assert totals[0] == e.force.sum() and totals[1] == e.x0.max()
-        out.append((e.x0.copy(), e.force.copy(), touch.copy()))
+        out.append(_Step(e.x0.copy(), e.force.copy(), touch.copy(), e.tangent_stiffness().copy(),
+                         e.rate.copy(), e.d.copy(), e.branch_forces.copy(),
+                         scratch[-1].copy()))  # fmt: skip
     return out
 
 
-def test_pressed_nodes_equal_the_elements_driven_to_the_surface():
-    """Where the indenter pushes, the contact step is the ordinary step (its vectorised
-    fast pass while loading and holding, its node-by-node path while retracting): the
-    depths bit for bit, the forces to the fast pass's exponential, which differs from
-    ``math.exp`` by an ulp (achieved 4e-16 relative after 800 steps)."""
+def _assert_same_state(step, driven):
+    """The contact step's element state is the driven elements': depths bit for bit, the
+    rest to the fast pass's exponential (an ulp of ``math.exp``; achieved 4.4e-16)."""
+    assert np.array_equal(step.x, driven.x0)
+    for got, want in ((step.force, driven.force), (step.tangent, driven.tangent_stiffness()),
+                      (step.d, driven.d), (step.branch_forces, driven.branch_forces),
+                      (step.rate, driven.rate)):  # fmt: skip
+        assert np.abs(got - want).max() <= 1e-14 * np.abs(want).max()
+
+
+@pytest.mark.parametrize(
+    ("model", "factors"),
+    [(LIVER, np.linspace(0.5, 2.0, 5)), (LIVER, np.ones(5)), (SAMPLE_12, np.linspace(0.5, 2.0, 5))],
+    ids=["liver-mixed", "liver-uniform", "sample12-mixed"],
+)
+def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
+    """Where the indenter pushes, the contact step is the ordinary step: the element
+    state (depths, forces, consistent tangents, branch extensions and forces, rates) of
+    the driven elements. The liver takes the vectorised fast pass at every loading and
+    holding step, with one parameter set (uniform) or one per node (mixed), and the
+    node-by-node path while retracting; sample 12's stiff branches (-h g' up to 0.2, beyond
+    phi1's series range) are refused by the fast pass along the ramp, stepped node by
+    node, and taken again once they have relaxed in the hold."""
     t = np.arange(0, 0.8, 1e-3)
     depth = np.interp(t, [0, 0.3, 0.5, 0.8], [0, 4e-3, 4e-3, 3.6e-3])  # retracts slowly
-    net = LIVER.network().scaled(np.linspace(0.5, 2.0, 5))
+    net = model.network().scaled(factors)
     states = _contact(net, np.tile(depth[:, None], 5), 1e-3)
     driven = Elements(net)
-    for k, (x, f, touch) in enumerate(states):
+    assert driven.pe.shape[1] == (1 if np.ptp(factors) == 0 else 5)
+    for k, step in enumerate(states):
         driven.step(depth[k], 1e-3 if k else 0.0)
-        if touch.all():
-            assert np.array_equal(x, driven.x0)
-            assert np.abs(f / driven.force - 1).max() <= 1e-14
-    assert states[-1][2].all()  # still pressed: the liver relaxes slower than this retraction
+        if step.touch.all():
+            _assert_same_state(step, driven)
+    assert states[-1].touch.all()  # still pressed: both relax slower than this retraction
+    fast = np.array([step.fast.all() for step in states])
+    pressing = (np.arange(t.size) >= 1) & (t <= 0.5 + 1e-9)  # loading and holding
+    if model is LIVER:
+        assert fast[pressing].all() and not fast[~pressing].any()
+    else:  # achieved: fast at steps 1-3 and again from step 432 (branches relaxed)
+        assert not fast[4:301].any() and fast[450:501].all()
+
+
+def test_an_ideal_step_of_the_indenter_is_the_elements_jump():
+    """An instantaneous step of the surface (``h = 0``: springs follow, dampers stay), here
+    1 mm deeper in the middle of a ramp that the fast pass was stepping, then 2 mm back
+    up (the branch springs shift with it: still pressed): the contact step is the
+    elements' jump (same state as :func:`Elements.step` with ``dt = 0``)."""
+    depth = np.concatenate([np.linspace(0, 3e-3, 201), [4e-3], np.full(50, 4e-3), [2e-3],
+                            np.full(50, 2e-3)])  # fmt: skip
+    jumps = (201, 252)
+    net = LIVER.network().scaled(np.linspace(0.5, 2.0, 5))
+    states = _contact(net, np.tile(depth[:, None], 5), 1e-3, jumps)
+    driven = Elements(net)
+    for k, step in enumerate(states):
+        driven.step(depth[k], 0.0 if k == 0 or k in jumps else 1e-3)
+        if step.touch.all():
+            _assert_same_state(step, driven)
+    assert all(states[k].touch.all() for k in jumps)
+    assert states[201].force.min() > states[200].force.max()
+    assert states[252].force.max() < states[251].force.min()
+
+
+def test_a_node_the_indenter_only_touches_and_leaves_is_not_in_contact():
+    """The indenter resting exactly on the undeformed surface pushes with no force; when it
+    lifts off, the node is at rest and no longer counted as touched (the wrench's
+    stiffness must not include it)."""
+    s = np.array([[0.0], [0.0], [-1e-3], [0.0], [1e-3], [-1e-3]])
+    steps = _contact(LIVER.network(), s, 1e-3)
+    assert [int(st.touch[0]) for st in steps] == [0, 1, 0, 1, 1, 0]
+    assert [st.force[0] == 0.0 for st in steps[:4]] == [True] * 4
+
+
+def test_a_node_back_at_rest_is_a_fresh_node():
+    """A node released after a press recovers freely; once it is back within 1e-15 m of
+    rest (its branches too) it is at rest exactly (state undeformed, force 0), so a
+    second press gives the first press's forces bit for bit."""
+    fast = NonlinearWiechert(  # relaxation times of about 13 ms: back at rest in 0.5 s
+        k0=50.0, k1=80.0, k2=30.0, b1=0.4, b2=0.2, kappa0=100.0, kappa1=200.0, kappa2=300.0
+    )
+    press = np.interp(np.arange(0, 0.3, 1e-3), [0, 0.2, 0.3], [0, 4e-3, 4e-3])
+    s = np.concatenate([press, np.full(600, -np.inf), press])
+    steps = _contact(fast.network(), s[:, None], 1e-3)
+    rest = steps[899]
+    assert rest.x[0] == 0.0 and rest.force[0] == 0.0 and not rest.d.any()
+    first = np.array([st.force[0] for st in steps[1:300]])
+    second = np.array([st.force[0] for st in steps[901:1200]])
+    assert np.array_equal(first, second)
 
 
 def test_a_released_node_recovers_as_the_free_element_does():
@@ -178,9 +267,9 @@ def test_a_released_node_recovers_as_the_free_element_does():
     press = np.interp(np.arange(0, 0.5, dt), [0, 0.2, 0.5], [0, 4e-3, 4e-3])
     s = np.concatenate([press, np.full(400, -np.inf)])  # then the indenter is gone
     states = _contact(sls.network(), s[:, None], dt)
-    x = np.array([st[0][0] for st in states])
-    touch = np.array([st[2][0] for st in states])
-    f = np.array([st[1][0] for st in states])
+    x = np.array([st.x[0] for st in states])
+    touch = np.array([st.touch[0] for st in states])
+    f = np.array([st.force[0] for st in states])
     release = press.size
     assert touch[1:release].all() and not touch[release:].any()  # (sample 0: at rest)
     # the free depth's Newton stops on a 1e-12 relative step: residual 5e-13 of the hold force
@@ -236,6 +325,56 @@ def test_kelvin_voigt_free_surface_creeps_back_by_backward_euler():
     backward-Euler creep recovery, exactly (to rounding)."""
     kv = KelvinVoigt(k=100.0, b=2.0)
     s = np.concatenate([np.linspace(0, 2e-3, 101), np.full(50, -np.inf)])
-    x = np.array([st[0][0] for st in _contact(kv.network(), s[:, None], 1e-3)])
+    x = np.array([st.x[0] for st in _contact(kv.network(), s[:, None], 1e-3)])
     ratio = kv.b / (kv.b + kv.k * 1e-3)
     assert x[101:] == pytest.approx(x[100] * ratio ** np.arange(1, 51), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kappa0", "s", "fast"),
+    [(172_500.0, [4e-3, 4e-3], [1, 1]), (172_500.0, [4e-3, -np.inf], [1, 0]),
+     (200_000.0, [4e-3, 4e-3], [0, 0])],
+    ids=["all-fast", "fast-and-free", "node-by-node"],
+)  # fmt: skip
+def test_a_force_that_overflows_is_reported_as_an_overflow_on_every_path(kappa0, s, fast):
+    """A spring pushed far outside the law's validity (k0 = 1e12 N/m at 4 mm: kappa0 x =
+    690, a force beyond the float range; or kappa0 x = 800, beyond the fast pass's
+    exponential) returns 1, "not finite" (the tissue raises ModelValidityError), not 2,
+    "did not converge", whichever path stepped the node: every node in the fast pass, the
+    fast pass beside a free node, the node-by-node path."""
+    e = Elements(LIVER.replace(k0=1e12, kappa0=kappa0).network().tile(2))
+    touch, totals, scratch = np.zeros(2, dtype=np.uint8), np.zeros(2), kernel.contact_scratch(2, 2)
+    args = (e.pe, e.pb, e.pid, e.gated, e.se, e.sb, touch, totals, scratch)
+    assert kernel.contact_advance(np.zeros(2), 0.0, *args) == 0
+    assert kernel.contact_advance(np.array(s), 1e-3, *args) == 1
+    assert list(scratch[-1]) == fast and not np.isfinite(e.force[0])
+
+
+def _guarded(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A copy of ``a`` at the start of a larger buffer, and the buffer's tail (a sentinel
+    value): a write past the end of ``a`` lands in the tail."""
+    buf = np.full(a.size + 64, 77, dtype=a.dtype)
+    view = buf[: a.size].reshape(a.shape)
+    view[...] = a
+    return view, buf[a.size :]
+
+
+@pytest.mark.parametrize("model", [KelvinVoigt(k=100.0, b=2.0), LIVER], ids=["no-branch", "liver"])
+def test_the_contact_kernel_writes_only_into_its_arrays(model):
+    """Memory safety (the compiled code checks no bounds): the contact step, with the
+    work arrays of ``contact_scratch``, writes nothing past the end of any array, also for
+    a network without branches (Kelvin-Voigt: zero-row branch arrays), while loading (the
+    fast pass), holding and releasing (the node-by-node path)."""
+    n = 3
+    net = model.network().tile(n)
+    e = Elements(net)
+    arrays = [*kernel.contact_scratch(n, net.nb), np.zeros(n, dtype=np.uint8), np.zeros(2)]
+    guarded = [_guarded(a) for a in arrays]
+    *scratch, touch, totals = (view for view, _ in guarded)
+    s = np.concatenate([np.linspace(0, 2e-3, 21), np.full(5, 2e-3), np.full(5, -np.inf)])
+    for k, sk in enumerate(s):
+        h = 1e-3 if k else 0.0
+        code = kernel.contact_advance(np.full(n, sk), h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb,
+                                      touch, totals, tuple(scratch))  # fmt: skip
+        assert code == 0
+        assert all(np.all(tail == 77) for _, tail in guarded)

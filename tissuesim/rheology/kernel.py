@@ -343,9 +343,10 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
 
 def contact_scratch(n: int, nb: int) -> tuple:
     """Work arrays of :func:`contact_advance` for ``n`` nodes of ``nb`` branches (see
-    :func:`_fast_pass`): ``F, KT, D, E, FJ, P, bits, fast``."""
-    branch = lambda: np.zeros((nb, n))  # noqa: E731
-    return (np.zeros(n), np.zeros(n), branch(), branch(), branch(), branch(),
+    :func:`_fast_pass`): ``F, KT, D, E, FJ, P, bits, fast``. ``P`` has a row even without
+    branches: the fast pass keeps the k0 spring's exponential in ``P[0]``."""
+    branch = lambda rows=nb: np.zeros((rows, n))  # noqa: E731
+    return (np.zeros(n), np.zeros(n), branch(), branch(), branch(), branch(max(nb, 1)),
             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.uint8))  # fmt: skip
 
 
