@@ -1,5 +1,7 @@
 """The vectorised engine: accuracy, order, stability, tangents, passivity."""
 
+from decimal import Decimal, getcontext
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,9 @@ from tissuesim.rheology import (
     NonlinearWiechert,
     TwoPhaseWiechert,
     Wiechert,
+    kernel,
 )
+from tissuesim.rheology.kernel import spring_energy
 from tissuesim.rheology.reference import reference_force
 from tissuesim.simulate import simulate, simulate_batch
 
@@ -195,3 +199,36 @@ def test_homogeneous_grid_equals_single_element():
     f = simulate_batch(net, h.t, np.tile(h.x[:, None], 64))
     single = simulate(LIVER, h).force * 1e-6
     assert np.allclose(f, single[:, None], rtol=1e-14, atol=0)  # achieved 4.3e-16
+
+
+def _decimal(x: float) -> Decimal:
+    return Decimal(x)  # exact: every float is a finite binary fraction
+
+
+@pytest.mark.parametrize("z", [-5.0, -0.5, -0.0201, -0.0199, -1e-3, -1e-9, 1e-9, 0.0199, 0.0201])
+def test_phi1_is_exact_on_both_sides_of_its_series(z):
+    """phi1(z) = (e^z - 1) / z, the step's factor for every branch: the kernel takes its
+    Taylor series below |z| = 0.02 and expm1 above. Against 40-digit decimal arithmetic:
+    within 2 ulp on both sides (achieved <= 2.2e-16 relative, 1 ulp)."""
+    getcontext().prec = 40
+    exact = float((_decimal(z).exp() - 1) / _decimal(z))
+    assert kernel.phi1_scalar(z) == pytest.approx(exact, rel=4.5e-16, abs=0)
+
+
+@pytest.mark.parametrize(
+    "a", [-0.5, -1.01e-4, -9.9e-5, -1e-6, 1e-6, 5e-5, 9.9e-5, 1.01e-4, 0.5, 3.0]
+)
+def test_stored_energy_is_the_integral_of_the_spring_force(a):
+    """E(d) = int_0^d k s e^{kappa s} ds = k (e^{kappa d} (kappa d - 1) + 1) / kappa^2 (the
+    progressive spring, Eqs. 4.14-4.16), evaluated in 40-digit decimal arithmetic, against
+    the kernel: its series for |a| = |kappa d| < 1e-4 (truncated after a^2: relative
+    error a^3 / 15, achieved 6.5e-14 at 9.9e-5; bound 3x) and the closed form above, which
+    cancels as a -> 0 (relative rounding about 3e-16 / a^2: achieved 3.2e-8 at -1.01e-4;
+    bound 1e-15 / a^2, 3x there)."""
+    getcontext().prec = 40
+    k, kappa = 2.0, 900.0
+    d = a / kappa
+    ka = _decimal(kappa) * _decimal(d)
+    exact = float(_decimal(k) * (ka.exp() * (ka - 1) + 1) / (_decimal(kappa) ** 2))
+    bound = (abs(a) ** 3 / 5 if abs(a) < 1e-4 else 1e-15 / a**2) + 1e-15
+    assert spring_energy(k, kappa, d) == pytest.approx(exact, rel=bound, abs=0)
