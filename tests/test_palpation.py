@@ -46,6 +46,11 @@ def psm_flat():
     return run("psm", 8)
 
 
+@pytest.fixture(scope="module")
+def mocap_mujoco():
+    return run("mocap", 8, contact="mujoco")
+
+
 def hold(rec, ramp=2.4):
     return rec.t >= ramp + 0.1
 
@@ -85,15 +90,16 @@ def test_psm_reaction_equals_the_element_under_its_own_depth(psm_flat):
     assert np.abs(rec["force_N"] - expected)[on].max() <= 1e-12 * expected.max()
 
 
-@pytest.mark.parametrize("which", ["mocap_flat", "psm_flat"])
+@pytest.mark.parametrize("which", ["mocap_flat", "psm_flat", "mocap_mujoco"])
 def test_three_read_outs_agree_at_steady_hold(which, request):
     """Reaction, contact and the arm's F/T sensor: one force at rest (achieved 1.8e-15
     relative for mocap; for the PSM 7e-16 between reaction and contact and 1.7e-5 for
     its F/T sensor, which also feels the arm settling 0.1 s after the ramp, falling to
-    2e-8)."""
+    2e-8; with MuJoCo's contact, whose contact force is read from MuJoCo's contacts on
+    the indenter face, 1.3e-8)."""
     rec = request.getfixturevalue(which)
     on = hold(rec)
-    bound = 1e-12 if which == "mocap_flat" else 1e-4
+    bound = {"mocap_flat": 1e-12, "psm_flat": 1e-4, "mocap_mujoco": 1e-7}[which]
     for other in ("contact_force_N", "arm_force_N"):
         assert np.max(np.abs(rec[other][on] / rec["force_N"][on] - 1)) <= bound
 
@@ -202,6 +208,11 @@ def test_the_viewer_height_field_follows_the_surface():
     data = m.hfield_data[m.hfield_adr[hid] : m.hfield_adr[hid] + grid.n]
     assert np.allclose(data, 1.0 - rec.frames[-1] / grid.thickness, rtol=0, atol=1e-7)
     assert data.min() < 0.95  # dented 2 mm of 20
+    # it spans the node grid (half-sizes), its top at the undeformed surface
+    half = (grid.nx - 1) * grid.cell / 2, (grid.ny - 1) * grid.cell / 2
+    assert np.allclose(m.hfield_size[hid, :3], [*half, grid.thickness], rtol=1e-15)
+    geom = m.geom("tissue/surface")
+    assert np.allclose(geom.pos, [0.0, 0.0, -grid.thickness], rtol=1e-15)
 
 
 def test_lateral_coupling_widens_the_dent_and_stiffens():
@@ -312,10 +323,13 @@ def test_elements_advance_once_per_step_whatever_mujoco_calls():
 
 
 def test_overflowing_tissue_fails_loudly():
+    """The tissue's own contact reports the overflow as such; MuJoCo's contact path may
+    diverge first (MuJoCo resets the simulation: a SimulationError)."""
     absurd = LIVER.replace(kappa0=1e6)
-    for contact in ("tissue", "mujoco"):
-        with pytest.raises((ModelValidityError, SimulationError)):
-            run("mocap", 2, tissue=absurd, contact=contact)
+    with pytest.raises(ModelValidityError, match="outside the model's validity"):
+        run("mocap", 2, tissue=absurd)
+    with pytest.raises((ModelValidityError, SimulationError)):
+        run("mocap", 2, tissue=absurd, contact="mujoco")
 
 
 def test_an_arm_that_cannot_follow_its_plan_is_an_error():
@@ -350,6 +364,39 @@ def test_the_stiffest_published_tissue_is_stable_on_every_arm(arm):
     on = rec.t > 0.01
     assert np.abs(rec["force_N"] - expected)[on].max() <= 3e-6 * expected.max()
     assert rec["force_N"][-1] > 7.0
+
+
+def _leong_on_mujoco_nodes(thickness):
+    """Leong's liver pressed 7 mm on a 6 x 6 mm patch of MuJoCo nodes: the recording and
+    the element under the punch's depth."""
+    leong = library.get("leong-liver").specific_params()
+    h = protocols.ramp_hold(7e-3, 750e-3 / 60, 0.3, 1e-3)
+    rec = run("mocap", 6, Indenter("flat", 0.01), history=h, tissue=leong, cell=0.001,
+              frames_every=0, contact="mujoco", thickness=thickness)  # fmt: skip
+    history = protocols.from_samples(rec.t, np.maximum(rec["depth_m"], 0.0))
+    return rec, simulate(leong.scaled(0.006**2), history).force
+
+
+def test_the_stiffest_published_tissue_is_stable_on_the_mujoco_node_path():
+    """The node path's implicit element stiffness (each node's damping k_t h) with the
+    stiffest set (Leong's liver, Table 4.1) at 7 mm, 20 mm thick: no MuJoCo warning, and
+    the reaction follows the element under the punch's depth within 2 % (achieved 0.79 %:
+    the nodes sink into the soft contact, this path's known artefact)."""
+    rec, expected = _leong_on_mujoco_nodes(0.02)
+    on = rec.t > 0.01
+    assert np.abs(rec["force_N"] - expected)[on].max() <= 0.02 * expected.max()
+
+
+@pytest.mark.xfail(strict=True, reason="known bug (docs/mutation.md): the MuJoCo-node path "
+                   "loses the contact of a stiff tissue on light nodes")  # fmt: skip
+def test_the_mujoco_node_path_holds_a_stiff_tissue_on_light_nodes():
+    """The same press on a 12 mm thick patch (node mass 1.3e-5 kg): the module promises
+    stability for any k_t h^2 / m, and with the node damping left out the force holds
+    (8.04 N, within 2 % of the element); with it, the nodes leave the punch's face during
+    the hold and the force falls to 2e-5 N, with no error."""
+    rec, expected = _leong_on_mujoco_nodes(0.012)
+    on = rec.t > 0.01
+    assert np.abs(rec["force_N"] - expected)[on].max() <= 0.02 * expected.max()
 
 
 def test_the_arm_feels_the_tissue_stiffness_implicitly():

@@ -260,7 +260,8 @@ def test_a_released_node_recovers_as_the_free_element_does():
     step, so each free step multiplies the depth by exactly
     ``rho = (k0 e^{-lam h} + k1 p) / (k0 + k1 p)``, ``lam = k1/b1``,
     ``p = phi1(-lam h)`` (written out here from the scheme's definition): achieved to
-    1e-15 relative; and ``rho`` is ``exp(-h / tau)`` to second order (achieved 3e-6
+    1.0e-12 relative over 400 steps (the free depth's Newton stops on a 1e-12 relative
+    step; bound 10x); and ``rho`` is ``exp(-h / tau)`` to second order (achieved 2.4e-5
     relative after 0.4 s = 3 tau)."""
     sls = Kelvin(k0=50.0, k1=80.0, b1=4.0)
     dt = 1e-3
@@ -279,9 +280,9 @@ def test_a_released_node_recovers_as_the_free_element_does():
     rho = (sls.k0 * np.exp(-lam * dt) + sls.k1 * p) / (sls.k0 + sls.k1 * p)
     m = np.arange(s.size - release - 1)
     free = x[release + 1 :]
-    assert free == pytest.approx(free[0] * rho**m, rel=1e-13)
+    assert free == pytest.approx(free[0] * rho**m, rel=1e-11, abs=0)
     tau = sls.b1 * (sls.k0 + sls.k1) / (sls.k0 * sls.k1)
-    assert free == pytest.approx(free[0] * np.exp(-m * dt / tau), rel=3e-5)
+    assert free == pytest.approx(free[0] * np.exp(-m * dt / tau), rel=3e-5, abs=0)
     assert np.all(np.diff(x[release:]) < 0) and x[-1] > 0  # recovering, never above rest
 
 
