@@ -10,7 +10,14 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from tissuesim.errors import SceneError
-from tissuesim.rheology import Elements, Kelvin, KelvinVoigt, NonlinearWiechert, kernel
+from tissuesim.rheology import (
+    Elements,
+    Kelvin,
+    KelvinVoigt,
+    NonlinearWiechert,
+    TwoPhaseWiechert,
+    kernel,
+)
 from tissuesim.tissue import GridSpec
 from tissuesim.tissue.membrane import laplacian, laplacian_matrix
 from tissuesim.tissue.quasistatic import _contact_wrench, _implicit_coefficients
@@ -284,6 +291,25 @@ def test_a_released_node_recovers_as_the_free_element_does():
     tau = sls.b1 * (sls.k0 + sls.k1) / (sls.k0 * sls.k1)
     assert free == pytest.approx(free[0] * np.exp(-m * dt / tau), rel=3e-5, abs=0)
     assert np.all(np.diff(x[release:]) < 0) and x[-1] > 0  # recovering, never above rest
+
+
+def test_a_released_two_phase_node_recovers_through_its_engagement_depth():
+    """Two-phase tissue (Eqs. 4.12-4.13: branches engaged beyond delta = 1.8 mm), held at
+    4 mm and released: the free surface springs back to just above delta, where the
+    engaged branches hold it, creeps up as they relax, and once it crosses delta (the
+    force jumps there: the branches let go) only the undamped k0 spring is left, whose
+    free position is rest. Free force zero throughout (achieved 3.5e-17 N, peak 0.56 N)."""
+    m = TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=80.09, b2=0.093, kappa0=601.1,
+                         delta=1.8e-3)  # fmt: skip
+    press = np.interp(np.arange(0, 0.4, 1e-3), [0, 0.2, 0.4], [0, 4e-3, 4e-3])
+    s = np.concatenate([press, np.full(400, -np.inf)])
+    steps = _contact(m.network(), s[:, None], 1e-3)[400:]
+    x = np.array([st.x[0] for st in steps])
+    assert max(abs(st.force[0]) for st in steps) <= 1e-15
+    assert not any(st.touch[0] for st in steps) and np.all(np.diff(x) <= 0)
+    assert m.delta < x[0] < 1.1 * m.delta  # achieved 1.89 mm
+    crossed = np.flatnonzero(x < m.delta)[0]  # achieved after 67 steps
+    assert 10 < crossed < 300 and np.all(x[crossed:] == 0.0)
 
 
 @settings(max_examples=25, deadline=None, derandomize=True, database=None)
