@@ -24,7 +24,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tissuesim import io
 from tissuesim.cli import build_parser, main
 
 MOCAP = ["--arm", "mocap", "--grid", "2"]  # a palpation that should never start, kept tiny
@@ -643,23 +642,6 @@ def test_force_runs_outside_the_range_with_one_warning(workdir, capsys):
     summary = json.loads(out)
     assert summary["outside_measured_range"] == ["depth 6 mm is beyond the 4 mm measured"]
     assert summary["peak_force_N"] > 1.0  # deeper than the 4 mm default: stiffer
-
-
-def test_the_step_timeline_continues_across_streamed_chunks(workdir, capsys):
-    import rerun as rr
-
-    rrd = workdir / "work" / "run.rrd"
-    argv = ["palpate", "--arm", "mocap", "--grid", "2", "--hold", "0.3s", "--no-plot",
-            "--out", "p.csv", "--rerun", f"save:{rrd}"]  # fmt: skip
-    assert main(argv) == 0
-    steps, chunks = [], 0
-    for chunk in rr.chunk.RrdReader(rrd).stream():
-        if str(chunk.entity_path) == "/forces/tissue_reaction":
-            batch = chunk.to_record_batch()
-            steps += batch.column(batch.schema.names.index("step")).to_pylist()
-            chunks += 1
-    rows = io.read_si_curve(workdir / "work" / "p.csv").t.size
-    assert chunks > 1 and sorted(steps) == list(range(rows))  # no restart at 0 per chunk
 
 
 # ------------------------------------------------------------ fit --save-tissue

@@ -39,9 +39,8 @@ def test_palpation_recording_matches_the_csv(tmp_path, monkeypatch, capsys):
     csv = io.read_si_curve(tmp_path / "tissuesim-out" / "palpate.csv")
     forces = np.array([v[0] for v in column(chunks["/forces/tissue_reaction"], "Scalars:scalars")])
     times = np.array(column(chunks["/forces/tissue_reaction"], "sim_time")) * 1e-9
-    order = np.argsort(times, kind="stable")  # streamed in pieces while the run went on
+    order = np.argsort(times, kind="stable")  # rerun may store a series in several chunks
     forces, times = forces[order], times[order]
-    assert len(chunks["/forces/tissue_reaction"]) > 1  # it was streamed, not sent at the end
     assert np.array_equal(forces, csv.f)  # row for row, bit for bit
     assert np.allclose(times, csv.t, atol=1e-9)
     contact = column(chunks["/forces/contact"], "Scalars:scalars")
@@ -54,6 +53,35 @@ def test_palpation_recording_matches_the_csv(tmp_path, monkeypatch, capsys):
     assert "/world/arm" in chunks
     branches = column(chunks["/centre_node/branch_1"], "Scalars:scalars")
     assert len(branches) == csv.t.size and max(v[0] for v in branches) > 0
+
+
+def test_a_live_stream_continues_the_step_timeline_across_pieces(tmp_path, monkeypatch):
+    """A live viewer gets the recording in pieces while the run goes on (the CLI streams
+    only to spawn and serve targets; here the same calls go into a file): the pieces
+    together are the finished run, row for row, and the step index continues across
+    them (no restart at 0 per piece), surface frames included (sent 3 per call here)."""
+    from tissuesim import library, protocols, rerun_log
+    from tissuesim.indenters import Indenter
+    from tissuesim.palpation import Palpation, palpate
+    from tissuesim.scene import SceneSpec
+    from tissuesim.tissue import GridSpec
+
+    monkeypatch.setattr(rerun_log, "_FRAMES_PER_SEND", 3)
+    rrd = tmp_path / "run.rrd"
+    spec = SceneSpec(arm="mocap", indenter=Indenter("flat", 0.03), grid=GridSpec(2, 2, 0.01))
+    specific = library.get("beef-liver-nonlinear-specific").specific_params()
+    job = Palpation(spec, specific, protocols.ramp_hold(2e-3, 750e-3 / 60, 0.2, 1e-3),
+                    frames_every=20)  # fmt: skip
+    with rerun_log.Recorder(rerun_log.Target("save", rrd), "palpate", {}) as log:
+        rec = palpate(job, stream=log.palpation, stream_every=100)
+        log.palpation(rec)
+    pieces = read_rrd(rrd)["/forces/tissue_reaction"]
+    steps = column(pieces, "step")
+    forces = [v[0] for v in column(pieces, "Scalars:scalars")]
+    assert len(pieces) > 1 and steps == list(range(rec.t.size))
+    assert forces == rec["force_N"].tolist()
+    frames = column(read_rrd(rrd)["/world/tissue/surface"], "Mesh3D:vertex_positions")
+    assert len(frames) == rec.frames.shape[0] > 1
 
 
 def test_spawn_without_a_display_saves_instead(tmp_path, monkeypatch, capsys):

@@ -190,8 +190,9 @@ def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
     """Where the indenter pushes, the contact step is the ordinary step: the element
     state (depths, forces, consistent tangents, branch extensions and forces, rates) of
     the driven elements. The liver takes the vectorised fast pass at every loading and
-    holding step, with one parameter set (uniform) or one per node (mixed), and the
-    node-by-node path while retracting; sample 12's stiff branches (-h g' up to 0.2, beyond
+    holding step, with one parameter set (uniform) or one per node (mixed), and also
+    while retracting slower than it relaxes (the force stays positive); sample 12's stiff
+    branches (-h g' up to 0.2, beyond
     phi1's series range) are refused by the fast pass along the ramp, stepped node by
     node, and taken again once they have relaxed in the hold."""
     t = np.arange(0, 0.8, 1e-3)
@@ -206,11 +207,40 @@ def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
             _assert_same_state(step, driven)
     assert states[-1].touch.all()  # still pressed: both relax slower than this retraction
     fast = np.array([step.fast.all() for step in states])
-    pressing = (np.arange(t.size) >= 1) & (t <= 0.5 + 1e-9)  # loading and holding
     if model is LIVER:
-        assert fast[pressing].all() and not fast[~pressing].any()
+        assert fast[1:].all() and not fast[0]  # step 0 is a jump (h = 0): node by node
     else:  # achieved: fast at steps 1-3 and again from step 432 (branches relaxed)
         assert not fast[4:301].any() and fast[450:501].all()
+
+
+def test_an_unloading_node_is_fast_while_pressed_and_free_once_released():
+    """A tissue that relaxes in 0.1 s, held at 4 mm for 0.8 s, then a jitter of 1e-9 m up
+    and down (a held arm's), then lifted at 1 m/s. Jitter and the first lift step unload
+    the node with its force still positive: the fast pass commits them (in the
+    node-by-node path's state, see ``_assert_same_state``). From the second lift step the
+    force at the indenter's surface would be negative (the relaxed branches go into
+    tension): the nodes are free, out of contact, at force zero (achieved 5.6e-17 N),
+    above the indenter, recovering."""
+    slow = NonlinearWiechert(k0=50.0, k1=80.0, k2=30.0, b1=8.0, b2=3.0, kappa0=100.0,
+                             kappa1=200.0, kappa2=300.0)  # fmt: skip
+    hold = np.interp(np.arange(0, 1.0, 1e-3), [0, 0.2, 1.0], [0, 4e-3, 4e-3])
+    jitter = 4e-3 - 1e-9 * (np.arange(20) % 2)
+    lift = np.linspace(4e-3, 0.0, 5)[1:]
+    depth = np.concatenate([hold, jitter, lift])
+    net = slow.network().tile(3)
+    states = _contact(net, np.tile(depth[:, None], 3), 1e-3)
+    fast = np.array([step.fast.all() for step in states])
+    assert fast[1000:1021].all()  # the jitter and the first lift step
+    driven = Elements(net)
+    for k, step in enumerate(states[:1021]):
+        driven.step(depth[k], 1e-3 if k else 0.0)
+        if k >= 990:
+            _assert_same_state(step, driven)
+    released = states[1021:]
+    assert not any(step.fast.any() or step.touch.any() for step in released)
+    assert all(np.abs(step.force).max() <= 1e-15 for step in released)
+    assert all((step.x > d).all() for step, d in zip(released, lift[1:], strict=True))
+    assert released[-1].x[0] < released[0].x[0]
 
 
 def test_an_ideal_step_of_the_indenter_is_the_elements_jump():

@@ -49,6 +49,10 @@ class Target:
     notice: str = ""
 
 
+_FRAMES_PER_SEND = 100
+"""Surface frames logged per rerun call (whole columns: per-frame calls cost ~7 ms each)."""
+
+
 def parse_target(text: str | None, default_path: Path) -> Target:
     """``--rerun`` value -> :class:`Target`; nothing is printed or checked on disk here
     (the caller checks ``path`` with the command's other outputs before any work)."""
@@ -198,16 +202,22 @@ class Recorder:
         if j1 > j0:
             series = {c.path: rec[c.name][j0:j1] for c in rec.columns}
             self.scalars(rec.t[j0:j1], series, step0=j0)
-        if s1 <= s0:
-            return
+        if s0 == 0 and s1 > 0:
+            grid = rec.scene.spec.grid
+            triangles = rr.Mesh3D.from_fields(triangle_indices=_grid_triangles(grid.nx, grid.ny))
+            self.rec.log("world/tissue/surface", triangles, static=True)
+        for a in range(s0, s1, _FRAMES_PER_SEND):  # bounded memory for a long run's frames
+            self._frames(rec, a, min(a + _FRAMES_PER_SEND, s1))
+
+    def _frames(self, rec, s0: int, s1: int) -> None:
+        """Surface frames ``s0:s1`` of ``rec``: mesh, nodes, contact point and arm."""
+        import rerun as rr
+
         sc = rec.scene
         grid = sc.spec.grid
         xy = grid.node_xy() + np.asarray(sc.spec.patch_center)
         snaps, snaps_t = rec.frames[s0:s1], rec.frames_t[s0:s1]
         F, n = snaps.shape
-        if s0 == 0:
-            triangles = rr.Mesh3D.from_fields(triangle_indices=_grid_triangles(grid.nx, grid.ny))
-            self.rec.log("world/tissue/surface", triangles, static=True)
         self._depth_scale = max(self._depth_scale, float(np.max(snaps)), 1e-9)
         pts = np.concatenate([np.column_stack([xy, -nd]) for nd in snaps])
         colors = _depth_colors(snaps.ravel() / self._depth_scale)

@@ -35,26 +35,24 @@ class _Parser(argparse.ArgumentParser):
         return super()._parse_optional(arg_string)
 
 
-def build_parser() -> argparse.ArgumentParser:
+COMMANDS = ("palpate", "scan", "simulate", "fit", "control", "teleop", "sweep", "tissues", "arm",
+            "scene")  # fmt: skip
+"""The commands, in ``--help``'s order; each is the module ``tissuesim.cli.<command>``
+with ``add_parser(sub)``."""
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line, or (``command``) only that command's parser: a run imports
+    only its own command's modules (the others' imports cost 0.5 s of start-up)."""
+    import importlib
+
     import tissuesim
-    from tissuesim.cli import (
-        arm,
-        control,
-        fit,
-        palpate,
-        scan,
-        scene,
-        simulate,
-        sweep,
-        teleop,
-        tissues,
-    )
 
     parser = _Parser(prog="tissuesim", description="Robotic palpation of viscoelastic soft tissue.")
     parser.add_argument("--version", action="version", version=f"tissuesim {tissuesim.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for module in (palpate, scan, simulate, fit, control, teleop, sweep, tissues, arm, scene):
-        module.add_parser(sub)
+    for name in COMMANDS if command is None else (command,):
+        importlib.import_module(f"tissuesim.cli.{name}").add_parser(sub)
     return parser
 
 
@@ -89,7 +87,8 @@ def _signals_stop_the_run():
 def main(argv: list[str] | None = None) -> int:
     from tissuesim import io
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help/--version (0) or a one-line usage error (2)

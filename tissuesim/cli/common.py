@@ -210,15 +210,20 @@ def check_range(
 
 
 def streamer(log: rerun_log.Recorder):
-    """The ``stream`` callback of a run that logs to ``log`` as it goes: it checks for a
-    stop signal first, because one swallowed inside native code (MuJoCo, numba) only
-    surfaces here, then logs what the growing recording holds beyond the last call."""
+    """The ``stream`` callback of a run that logs to ``log``: it checks for a stop signal
+    first, because one swallowed inside native code (MuJoCo, numba) only surfaces here,
+    then, for a live viewer (spawn, serve), logs what the growing recording holds beyond
+    the last call. A saved recording is logged once, from the finished run, by the caller
+    (``log.palpation(rec)``): every call costs milliseconds (0.7 s of the main job's 4.5 s
+    when it streamed into its file)."""
+    live = log.target.mode in ("spawn", "serve")
 
-    def live(partial) -> None:
+    def stream(partial) -> None:
         check_stop()
-        log.palpation(partial)
+        if live:
+            log.palpation(partial)
 
-    return live
+    return stream
 
 
 def warn(line: str) -> None:

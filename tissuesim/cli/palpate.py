@@ -184,7 +184,7 @@ def run(args) -> int:
             live = common.streamer(log)
 
             rec = palpation.palpate(job, session.terminal_progress("palpate"), stream=live)
-            live(rec)
+            log.palpation(rec)
             log.force_depth(rec)
             log.blueprint()
         write_csv(tx.reserve(outs.csv), rec.table())

@@ -216,7 +216,7 @@ def run(args) -> int:
 
             result = prepared.run(session.terminal_progress("scan"), stream=live,
                                   frames_every=every if recording else 0)  # fmt: skip
-            live(result.recording)
+            log.palpation(result.recording)
             m = result.map
             if args.fit is not None:
                 from dataclasses import replace

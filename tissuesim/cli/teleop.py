@@ -290,7 +290,7 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
                 loop, rec = run_scene(setup, nodes, master=master, stream=live,
                                       progress=terminal_progress("teleop"),
                                       frames_every=every)  # fmt: skip
-                live(rec)
+                log.palpation(rec)
                 table = rec.table()
             else:
                 loop = setup.loop(master)

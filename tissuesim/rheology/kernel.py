@@ -69,10 +69,13 @@ _ENERGY_SERIES = 1e-4
 
 _LN2_HI, _LN2_LO = 6.93147180369123816490e-01, 1.90821492927058770002e-10
 _INV_LN2 = 1.44269504088896338700e00
-FAST_EXP_RANGE = (-708.0, 700.0)
-"""Arguments of the fast pass's exponential: below, taken as -708 (3e-308, never a
-subnormal: only a spring stretched far beyond its validity gets there); above, the node
-leaves the fast pass (the node-by-node path overflows to inf and reports it)."""
+FAST_EXP_RANGE = (-600.0, 700.0)
+"""Arguments of the fast pass's exponential: a node with one outside leaves the fast pass
+(the node-by-node path takes it: a released node, whose surface is at -inf, or a spring
+far beyond its validity, which overflows there and is reported). The fast pass clips the
+argument to the range so that its refused lanes stay cheap: clipped at -708, products
+with small parameters became subnormal numbers (about 100 cycles per operation), which
+tripled the cost of every released node."""
 
 
 def _exp_reduced(x: float) -> tuple[float, float]:
@@ -238,11 +241,18 @@ def node(i, q, x, h, inv_h, pe, pb, gated, se, sb, write):
 def free_depth(i, q, lo, h, inv_h, pe, pb, gated, se, sb):
     """Depth [m] where element ``i``'s force is zero this step, above ``lo`` (F(lo) < 0).
 
-    Safeguarded Newton: the iterate stays inside the bracket the evaluations
-    build; bisection when a Newton step leaves it or the tangent is not
-    positive. Returns NaN if it does not converge.
+    Safeguarded Newton from the last depth or, in a smooth recovery (the last
+    step's rate moves it by at most 1 %), from where that rate extrapolates to:
+    a recovering node is then found in one evaluation and one Newton step. The
+    iterate stays inside the bracket the evaluations build; bisection when a
+    Newton step leaves it or the tangent is not positive. Returns NaN if it does
+    not converge.
     """
-    x = max(se[0, i], lo)
+    x = se[0, i]
+    guess = x + se[2, i] * h
+    if not gated and abs(guess - x) <= 0.01 * abs(x):  # a smooth recovery, not a jump
+        x = guess  # (a two-phase node's force jumps at delta: it keeps its own side)
+    x = max(x, lo)
     lo_b, hi_b = lo, math.inf
     f, kt = node(i, q, x, h, inv_h, pe, pb, gated, se, sb, False)
     for _ in range(FREE_ITERATIONS):
@@ -301,13 +311,17 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
     1e-15 m of rest is snapped to rest. ``totals`` receives the total force [N]
     and the deepest node's depth [m]; ``scratch`` is :func:`contact_scratch`'s.
 
-    Fast path (loading and holding): where ``s >= x_old >= 0`` and no branch is
-    in tension, the force at ``s`` cannot be negative (every spring is
-    compressed and the step's update keeps branch extensions positive, for
-    ``kappa >= 0``), so the node is committed at ``s`` in one evaluation. Those
-    nodes are evaluated together in loops over nodes that vectorise
-    (:func:`_fast_pass`: the same arithmetic as :func:`node`, with its own
-    exponential, within 1 ulp); the others, node by node.
+    Fast path: every node is first evaluated at ``s``, together, in loops over
+    nodes that vectorise (:func:`_fast_pass`: the same arithmetic as
+    :func:`node`, with its own exponential, within 1 ulp). A node is committed
+    at ``s`` from that evaluation where the node-by-node path would commit it
+    there too: loading or holding (``s >= x_old >= 0`` with no branch in
+    tension: the force cannot be negative, every spring being compressed and
+    the step's update keeping branch extensions positive, for ``kappa >= 0``),
+    or unloading with the force at ``s`` still not negative (a held indenter's
+    sub-micrometre jitter, a slow retraction). The others (released nodes,
+    arguments outside the fast exponential's or phi1's series range) go node
+    by node.
 
     Returns 0 on success, 1 if a force is not finite, 2 if a free depth did
     not converge.
@@ -357,8 +371,9 @@ def contact_scratch(n: int, nb: int) -> tuple:
 @njit(inline="always", cache=True)
 def _fast_branch(kob, kap, h, d_old, ekd, dr, lo, hi):
     """One branch of :func:`node` at a trial depth, as plain arithmetic: the new extension,
-    the reduced exponential of ``kap`` times it (:func:`_exp_reduced`), phi1, and whether
-    the fast pass may keep it (phi1 in its series range, the exponential in range)."""
+    the reduced exponential of ``kap`` times it (:func:`_exp_reduced`), phi1, and the fast
+    pass's flags for it (phi1 in its series range and the exponential in range; and the
+    branch not in tension)."""
     a = -kob * h * ekd
     work = a * d_old
     z = kap * work + a
@@ -366,16 +381,21 @@ def _fast_branch(kob, kap, h, d_old, ekd, dr, lo, hi):
     dj = d_old + p * (dr + work)
     x = kap * dj
     poly, k = exp_reduced(min(max(x, lo), hi))
-    ok = (d_old >= 0.0) & (abs(z) < _PHI1_SERIES) & (x < hi)
-    return dj, poly, k, p, ok
+    # bit 0: the arithmetic is in range; bit 1: also no branch in tension (see _fast_pass)
+    ok = (abs(z) < _PHI1_SERIES) & (x < hi) & (x > lo)
+    flags = np.uint8(ok) * np.uint8(1 + 2 * (d_old >= 0.0))
+    return dj, poly, k, p, flags
 
 
 @njit(inline="always", cache=True)
 def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, fast):
     """Evaluate every node at ``s`` as :func:`node` would: force ``F``, tangent ``KT``,
     and per branch the extension ``D``, ``exp(kappa D)`` ``E``, force ``FJ``, phi1 ``P``;
-    mark in ``fast`` the nodes whose result can be committed as it is (the fast-path
-    condition, phi1's series range, no exponential beyond the fast range).
+    mark in ``fast`` the nodes whose result can be committed as it is (phi1's series
+    range, no exponential beyond the fast range, and either the loading condition of
+    :func:`contact_advance` or a force at ``s`` that is not negative). While the pass
+    runs, ``fast`` holds two bits per node: 1, the arithmetic is in range; 2, the node is
+    also loading with no branch in tension.
 
     Loops over nodes on one-dimensional arrays without calls, so that they vectorise:
     with one parameter set (``uniform``) the parameters are loop constants, otherwise
@@ -388,7 +408,7 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
     scale = bits.view(np.float64)
     x0, r0 = se[0], se[1]
     for i in range(n):
-        fast[i] = (s[i] >= x0[i]) & (x0[i] >= 0.0)
+        fast[i] = np.uint8(1 + 2 * ((s[i] >= x0[i]) & (x0[i] >= 0.0)))
         F[i] = 0.0
         KT[i] = 0.0
     for j in range(nb):
@@ -422,7 +442,7 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
     E0 = P[0]  # free again: the k0 spring's reduced exponential
     for i in range(n):
         x = pe[1, 0 if uniform else i] * s[i]
-        fast[i] &= x < hi
+        fast[i] &= np.uint8(3 * ((x < hi) & (x > lo)))
         poly, k = exp_reduced(min(max(x, lo), hi))
         bits[i] = (np.int64(k) + 1023) << 52  # (read back below: a store and a load of one
         E0[i] = poly  # address in one iteration would stop the loop vectorising)
@@ -433,6 +453,7 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
         v = (s[i] - x0[i]) * inv_h
         F[i] += pe[0, q] * s[i] * e0 + pe[2, q] * v
         KT[i] += pe[0, q] * e0 * (1.0 + a0) + pe[2, q] * inv_h
+        fast[i] = (fast[i] >> 1) | (fast[i] & np.uint8(F[i] >= 0.0))
 
 
 @njit(inline="always", cache=True)
