@@ -121,6 +121,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
     parser.add_argument("--repeats", type=int, default=3, help="runs of the main job")
     args = parser.parse_args()
+    ours(8, "tissue", 0.05)  # warm-up: loads the compiled code (0.4 s) outside every row
+    ours(8, "mujoco", 0.05)
     rows = []
     for n in args.grids:
         for contact in ("tissue", "mujoco"):

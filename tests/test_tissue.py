@@ -89,22 +89,35 @@ def test_lowest_points_of_a_tilted_box(rng):
         c = rng.normal(0, 0.003, 3)
         xy = rng.uniform(-0.012, 0.012, (20, 2))
         out = np.empty(20)
-        lowest_points(shape, c, R.ravel(), xy, out)
+        lowest_points(shape, c, R.ravel(), *xy.T.copy(), out)
         for (x, y), z in zip(xy, out, strict=True):
             expected = _lowest_by_search(half, R, c, x, y)
             if math.isinf(expected):
-                assert math.isinf(z)
+                assert z == math.inf
                 continue
             assert z == pytest.approx(expected, abs=1e-12)
             checked += 1
     assert checked > 20
 
 
+def test_lowest_points_of_an_upright_box_and_a_line_beside_it():
+    """An untilted box: its side faces are vertical (N_z = 0), so a line beside the box is
+    excluded by a side face alone: +inf there, the bottom face's height inside."""
+    half = np.array([0.01, 0.006, 0.0025])
+    planes = np.vstack([np.column_stack([np.eye(3), half]), np.column_stack([-np.eye(3), half])])
+    c = np.array([0.002, -0.001, 0.004])
+    xy = np.array([[0.002, -0.001], [0.0119, 0.0049], [0.0121, 0.0], [0.0, -0.0071]])
+    out = np.empty(4)
+    lowest_points(Shape(POLYTOPE, planes), c, np.eye(3).ravel(), *xy.T.copy(), out)
+    assert out[:2] == pytest.approx(c[2] - half[2], abs=1e-15)
+    assert out[2] == math.inf and out[3] == math.inf
+
+
 def test_lowest_points_of_a_sphere():
     c, r = np.array([0.001, -0.002, 0.004]), 0.005
     xy = np.array([[0.001, -0.002], [0.004, -0.002], [0.0071, -0.002]])
     out = np.empty(3)
-    lowest_points(Shape(SPHERE, np.zeros((0, 4)), r), c, np.eye(3).ravel(), xy, out)
+    lowest_points(Shape(SPHERE, np.zeros((0, 4)), r), c, np.eye(3).ravel(), *xy.T.copy(), out)
     assert out[0] == pytest.approx(c[2] - r, abs=1e-15)
     assert out[1] == pytest.approx(c[2] - math.sqrt(r**2 - 0.003**2), abs=1e-15)
     assert math.isinf(out[2])
@@ -132,7 +145,7 @@ def test_contact_wrench_is_the_sum_of_the_node_forces(rng):
     touch = (rng.uniform(size=n) < 0.6).astype(np.uint8)
     ref = np.array([0.001, -0.002, 0.01])
     wrench, K = np.zeros(3), np.zeros((3, 3))
-    _contact_wrench(xy, force, tangent, touch, ref, wrench, K)
+    _contact_wrench(*xy.T.copy(), force, tangent, touch, ref, wrench, K)
     on = touch.astype(bool)
     r = np.column_stack([xy[on] - ref[:2], np.zeros(on.sum())])
     torque = np.cross(r, np.column_stack([np.zeros((on.sum(), 2)), force[on]])).sum(axis=0)

@@ -117,10 +117,11 @@ class QuasiStaticTissue(Tissue):
         self.face, self.body = face.id, int(face.bodyid[0])
         self.shape = shape_of(model, self.face)
         self.xy = np.ascontiguousarray(grid.node_xy() + np.asarray(center, dtype=float))
+        self._x, self._y = (np.ascontiguousarray(c) for c in self.xy.T)  # for the loops
         n = grid.n
         self.surface = np.empty(n)  # the indenter's depth over each node [m] (-inf: none)
         self.in_contact = np.zeros(n, dtype=np.uint8)
-        self._low = np.empty(n)
+        self._low, self._high = np.empty(n), np.empty(n)  # lowest_points' interval ends
         self._wrench = np.zeros(3)  # Fz [N], tx, ty [N m] about the body's centre of mass
         self._K = np.zeros((3, 3))
         self._xfrc = np.zeros(6)
@@ -169,8 +170,8 @@ class QuasiStaticTissue(Tissue):
 
     # ----------------------------------------------------------- callback
     def _advance(self, m: mujoco.MjModel, d: mujoco.MjData, h: float) -> None:
-        lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], self.xy,
-                      self._low)  # fmt: skip
+        lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], self._x,
+                      self._y, self._low, self._high)  # fmt: skip
         np.negative(self._low, out=self.surface)  # surface at z = 0: depth = -height
         e = self.elements
         if self.membrane is None:
@@ -195,8 +196,8 @@ class QuasiStaticTissue(Tissue):
             self._totals[:] = e.force.sum(), x.max()
         self.pressing[:] = pressing
         ref = d.xipos[self.body]
-        _contact_wrench(self.xy, self.pressing, e.se[4], self.in_contact, ref, self._wrench,
-                        self._K)  # fmt: skip
+        _contact_wrench(self._x, self._y, self.pressing, e.se[4], self.in_contact, ref,
+                        self._wrench, self._K)  # fmt: skip
         fz, tx, ty = self._wrench[:3]
         self._xfrc[2], self._xfrc[3], self._xfrc[4] = fz, tx, ty
         if self._implicit is not None:
@@ -225,26 +226,27 @@ class QuasiStaticTissue(Tissue):
         model.hfield_data[adr : adr + self.grid.n] = elevation
 
 
-@njit(cache=True)
-def _contact_wrench(xy, force, tangent, in_contact, ref, wrench, K):
+@njit(cache=True, fastmath={"reassoc", "nsz"})  # reassociated sums: they vectorise
+def _contact_wrench(x, y, force, tangent, in_contact, ref, wrench, K):
     """Wrench of the touched nodes' (vertical) forces on the indenter about ``ref`` [m]:
     ``wrench[:3] = (Fz [N], tx, ty [N m])``, and its stiffness ``K`` (3 x 3) in the same
     coordinates, ``sum k_i w_i w_i^T`` with ``w_i = (1, y_i, -x_i)`` about ``ref``."""
     fz = tx = ty = 0.0
     s0 = sx = sy = sxx = sxy = syy = 0.0
-    for i in range(xy.shape[0]):
-        if in_contact[i]:
-            f, k = force[i], max(tangent[i], 0.0)
-            rx, ry = xy[i, 0] - ref[0], xy[i, 1] - ref[1]
-            fz += f
-            tx += f * ry
-            ty -= f * rx
-            s0 += k
-            sx += k * rx
-            sy += k * ry
-            sxx += k * rx * rx
-            sxy += k * rx * ry
-            syy += k * ry * ry
+    for i in range(x.shape[0]):  # selects, not branches: the loop vectorises
+        touched = in_contact[i] != 0
+        f = force[i] if touched else 0.0
+        k = max(tangent[i], 0.0) if touched else 0.0
+        rx, ry = x[i] - ref[0], y[i] - ref[1]
+        fz += f
+        tx += f * ry
+        ty -= f * rx
+        s0 += k
+        sx += k * rx
+        sy += k * ry
+        sxx += k * rx * rx
+        sxy += k * rx * ry
+        syy += k * ry * ry
     wrench[0], wrench[1], wrench[2] = fz, tx, ty
     K[0, 0], K[0, 1], K[0, 2] = s0, sy, -sx
     K[1, 0], K[1, 1], K[1, 2] = sy, syy, -sxy

@@ -65,45 +65,53 @@ def shape_of(model: mujoco.MjModel, geom: int) -> Shape:
     raise SceneError(f"indenter geom type {name} has no analytic shape (box, sphere, mesh)")
 
 
-def lowest_points(shape: Shape, pos: np.ndarray, mat: np.ndarray, xy: np.ndarray,
-                  out: np.ndarray) -> None:  # fmt: skip
-    """Height [m] of the indenter's lowest point above each ``xy`` [m] ``(n, 2)``
-    (world), ``+inf`` where the vertical line misses it; geom at ``pos`` [m] with
-    rotation ``mat`` (9,) (MuJoCo's ``geom_xpos``, ``geom_xmat``)."""
+def lowest_points(shape: Shape, pos: np.ndarray, mat: np.ndarray, x: np.ndarray, y: np.ndarray,
+                  out: np.ndarray, work: np.ndarray | None = None) -> None:  # fmt: skip
+    """Height [m] of the indenter's lowest point above each node ``(x, y)`` [m] (world;
+    two contiguous ``(n,)`` arrays, so that the loops over nodes vectorise), ``+inf``
+    where the vertical line misses it; geom at ``pos`` [m] with rotation ``mat`` (9,)
+    (MuJoCo's ``geom_xpos``, ``geom_xmat``). ``work``: an ``(n,)`` work array for a
+    polytope (allocated if not given)."""
     if shape.kind == SPHERE:
-        _sphere(pos, shape.radius, xy, out)
+        _sphere(pos, shape.radius, x, y, out)
     else:
-        _polytope(pos, mat, shape.planes, xy, out)
+        _polytope(pos, mat, shape.planes, x, y, out, np.empty(len(out)) if work is None else work)
 
 
 @njit(cache=True)
-def _sphere(c, radius, xy, out):
-    for i in range(xy.shape[0]):
-        rho2 = (xy[i, 0] - c[0]) ** 2 + (xy[i, 1] - c[1]) ** 2
+def _sphere(c, radius, x, y, out):
+    for i in range(x.shape[0]):
+        rho2 = (x[i] - c[0]) ** 2 + (y[i] - c[1]) ** 2
         out[i] = c[2] - math.sqrt(radius * radius - rho2) if rho2 < radius * radius else math.inf
 
 
 @njit(cache=True)
-def _polytope(c, mat, planes, xy, out):
-    m = planes.shape[0]
-    # world planes N . p <= off, N = R n, off = o + N . c
-    N = np.empty((m, 3))
-    off = np.empty(m)
+def _polytope(c, mat, planes, x, y, out, hi):
+    """Plane by plane, over all nodes (loops without branches, so that they vectorise):
+    ``out`` gathers the interval's lower end, ``hi`` its upper end (4 ns a node for a
+    box, against 9 ns node by node with its branches and divisions)."""
+    m, n = planes.shape[0], x.shape[0]
+    for i in range(n):
+        out[i] = -math.inf
+        hi[i] = math.inf
     for k in range(m):
-        for a in range(3):
-            row = 3 * a
-            N[k, a] = (
-                mat[row] * planes[k, 0] + mat[row + 1] * planes[k, 1] + mat[row + 2] * planes[k, 2]
-            )
-        off[k] = planes[k, 3] + N[k, 0] * c[0] + N[k, 1] * c[1] + N[k, 2] * c[2]
-    for i in range(xy.shape[0]):
-        lo, hi = -math.inf, math.inf
-        for k in range(m):
-            rest = off[k] - N[k, 0] * xy[i, 0] - N[k, 1] * xy[i, 1]  # N_z t <= rest
-            if N[k, 2] > 1e-12:
-                hi = min(hi, rest / N[k, 2])
-            elif N[k, 2] < -1e-12:
-                lo = max(lo, rest / N[k, 2])
-            elif rest < 0.0:  # a vertical face the line lies outside of
-                lo, hi = math.inf, -math.inf
-        out[i] = lo if lo <= hi else math.inf
+        # the world plane N . p <= off, N = R n, off = o + N . c
+        nx = mat[0] * planes[k, 0] + mat[1] * planes[k, 1] + mat[2] * planes[k, 2]
+        ny = mat[3] * planes[k, 0] + mat[4] * planes[k, 1] + mat[5] * planes[k, 2]
+        nz = mat[6] * planes[k, 0] + mat[7] * planes[k, 1] + mat[8] * planes[k, 2]
+        off = planes[k, 3] + nx * c[0] + ny * c[1] + nz * c[2]
+        if abs(nz) > 1e-12:  # N_z t <= rest: t = (off - nx x - ny y) / nz bounds t
+            ax, ay, a0 = -nx / nz, -ny / nz, off / nz  # (a product per node, not a division)
+            if nz > 0.0:  # an upper bound
+                for i in range(n):
+                    hi[i] = min(hi[i], a0 + ax * x[i] + ay * y[i])
+            else:  # a lower bound
+                for i in range(n):
+                    out[i] = max(out[i], a0 + ax * x[i] + ay * y[i])
+        else:  # a vertical face: the line lies inside it or misses the polytope
+            for i in range(n):
+                inside = off - nx * x[i] - ny * y[i] >= 0.0
+                out[i] = out[i] if inside else math.inf  # an empty interval: (inf, -inf)
+                hi[i] = hi[i] if inside else -math.inf
+    for i in range(n):
+        out[i] = out[i] if out[i] <= hi[i] else math.inf
