@@ -26,6 +26,7 @@ machine. Prints and saves JSON.
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -101,13 +102,16 @@ def flexcomp(n: int, steps: int) -> dict:
 def main_job(repeats: int) -> dict:
     """``tissuesim palpate`` on its defaults in a fresh folder: wall time [s] with start-up."""
     exe = Path(sys.executable).with_name("tissuesim")
+    # as on a user's machine: bytecode cached (some sandboxes set PYTHONDONTWRITEBYTECODE)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([str(exe), "--version"], check=True, capture_output=True, env=env)
     walls, walls_off = [], []
     for _ in range(repeats):
         for argv, store in (([], walls), (["--rerun", "off", "--no-plot"], walls_off)):
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
                 subprocess.run([str(exe), "palpate", *argv], cwd=tmp, check=True,
-                               capture_output=True)  # fmt: skip
+                               capture_output=True, env=env)  # fmt: skip
                 store.append(time.perf_counter() - t0)
     return {"command": "tissuesim palpate", "wall_s": walls,
             "wall_s_median": float(np.median(walls)),

@@ -27,8 +27,6 @@ or two solves per step.
 """
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spl
 
 from tissuesim.errors import SimulationError
 
@@ -58,9 +56,11 @@ def laplacian(z: np.ndarray, fixed_edges: bool) -> np.ndarray:
     return out
 
 
-def laplacian_matrix(nx: int, ny: int, fixed_edges: bool) -> sp.csr_matrix:
+def laplacian_matrix(nx: int, ny: int, fixed_edges: bool):
     """The positive semi-definite grid Laplacian ``L`` with ``(L x)_i = sum_j (x_i - x_j)``
     (nodes x fastest), the same operator as ``-laplacian``."""
+    import scipy.sparse as sp  # here, not at import: the uncoupled default needs none (0.1 s)
+
     idx = np.arange(nx * ny).reshape(ny, nx)
     pairs = [(idx[:, :-1].ravel(), idx[:, 1:].ravel()), (idx[:-1, :].ravel(), idx[1:, :].ravel())]
     a = np.concatenate([p[0] for p in pairs])
@@ -119,6 +119,9 @@ class Membrane:
     def _equilibrate(self, x: np.ndarray, active: np.ndarray, trial) -> np.ndarray:
         """Newton on the free nodes (``x`` updated in place); returns the residual
         ``F + T L x`` at the solution (the indenter forces on the active nodes)."""
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spl
+
         free = ~active
         for it in range(NEWTON_ITERATIONS):
             force, tangent = trial(x)
