@@ -158,8 +158,19 @@ def _law_flat(which, k, kappa, d, out):
             out[i] = spring_scalar(k[i], kappa[i], d[i])[which]
 
 
+@njit(cache=True)
+def _law_one(which, k, kappa, d):
+    if which == 2:
+        return energy_scalar(k, kappa, d)
+    return spring_scalar(k, kappa, d)[which]
+
+
 def _law(which: int, k, kappa, d) -> np.ndarray:
-    """The law over broadcast arrays (compiled on first use: no start-up cost)."""
+    """The law over broadcast arrays (compiled on first use: no start-up cost); three
+    scalars give a 0-d array without building any (a controller's per-step call: 1 us,
+    not 15 us)."""
+    if np.ndim(k) == 0 and np.ndim(kappa) == 0 and np.ndim(d) == 0:
+        return np.asarray(_law_one(which, float(k), float(kappa), float(d)))
     shape = np.broadcast_shapes(np.shape(k), np.shape(kappa), np.shape(d))
     k, kappa, d = (np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).ravel()
                    for a in (k, kappa, d))  # fmt: skip
