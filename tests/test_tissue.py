@@ -226,6 +226,33 @@ def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
         assert not fast[4:301].any() and fast[450:501].all()
 
 
+def test_a_step_with_pressed_released_and_resting_nodes_treats_each_as_alone():
+    """One step, three kinds of node (so the fast pass commits only some): two pressed
+    along a ramp-hold (their whole state is the driven elements', as in
+    :func:`_assert_same_state`), one released at step 200 (free: out of contact, force
+    zero, recovering above its last depth), one never touched (exactly at rest)."""
+    depth = np.interp(np.arange(0, 0.4, 1e-3), [0, 0.2, 0.4], [0, 3e-3, 3e-3])
+    s = np.tile(depth[:, None], 4)
+    s[200:, 2] = -np.inf
+    s[:, 3] = -np.inf
+    states = _contact(LIVER.network().tile(4), s, 1e-3)
+    driven = Elements(LIVER.network().tile(2))
+    for k, step in enumerate(states):
+        driven.step(depth[k], 1e-3 if k else 0.0)
+        assert np.array_equal(step.x[:2], driven.x0) and step.touch[:2].all() == (k > 0)
+        pairs = ((step.force, driven.force), (step.tangent, driven.tangent_stiffness()),
+                 (step.d, driven.d), (step.branch_forces, driven.branch_forces),
+                 (step.rate, driven.rate))  # fmt: skip
+        for got, want in pairs if k else ():  # step 0 (a jump at the surface): untouched
+            assert np.abs(got[..., :2] - want).max() <= 1e-14 * np.abs(want).max()
+        assert step.touch[3] == 0 and step.x[3] == 0.0 and step.force[3] == 0.0
+        assert not step.d[:, 3].any() and step.tangent[3] == 0.0
+    released = states[200:]
+    assert all(st.fast[:2].all() and not st.fast[2] and not st.touch[2] for st in released)
+    assert max(abs(st.force[2]) for st in released) <= 1e-15
+    assert 0.0 < released[-1].x[2] < released[0].x[2] < 3e-3
+
+
 def test_an_unloading_node_is_fast_while_pressed_and_free_once_released():
     """A tissue that relaxes in 0.1 s, held at 4 mm for 0.8 s, then a jitter of 1e-9 m up
     and down (a held arm's), then lifted at 1 m/s. Jitter and the first lift step unload
