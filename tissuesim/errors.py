@@ -4,6 +4,8 @@ The CLI turns any :class:`TissueSimError` into one line on stderr and exit
 code 2; anything else is a bug and keeps its traceback.
 """
 
+import math
+
 
 class TissueSimError(Exception):
     """Root of every error tissuesim raises on purpose."""
@@ -15,6 +17,14 @@ class ParameterError(TissueSimError, ValueError):
     def __init__(self, field: str, message: str):
         self.field = field
         super().__init__(f"parameter {field!r}: {message}")
+
+
+def require_finite(field: str, value: float, strict: bool = True) -> None:
+    """Raise :class:`ParameterError` for ``field`` unless ``value`` is finite and > 0
+    (``strict``) or >= 0."""
+    if not (math.isfinite(value) and (value > 0 if strict else value >= 0)):
+        bound = "> 0" if strict else ">= 0"
+        raise ParameterError(field, f"must be finite and {bound}, got {value}")
 
 
 class UnitError(TissueSimError, ValueError):

@@ -10,7 +10,7 @@ from typing import Self
 
 import numpy as np
 
-from tissuesim.errors import ParameterError
+from tissuesim.errors import ParameterError, require_finite
 from tissuesim.rheology.base import LinearModel, Prony, _as_float
 
 
@@ -40,10 +40,7 @@ class GeneralizedMaxwell(LinearModel):
         if len(self.k) != len(self.b) or not self.k:
             raise ParameterError("k", "needs n >= 1 branches with one k_i and one b_i each")
         for name, value in self.as_dict().items():
-            lower_ok = value >= 0 if name == "k0" else value > 0
-            if not (math.isfinite(value) and lower_ok):
-                bound = ">= 0" if name == "k0" else "> 0"
-                raise ParameterError(name, f"must be finite and {bound}, got {value}")
+            require_finite(name, value, strict=name != "k0")
 
     def as_dict(self) -> dict[str, float]:
         out = {"k0": self.k0}

@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Self
 
-from tissuesim.errors import ParameterError
+from tissuesim.errors import ParameterError, require_finite
 from tissuesim.rheology.base import ModelParams, _as_float
 from tissuesim.rheology.generalized_maxwell import _branch_count
 from tissuesim.rheology.network import Network
@@ -53,10 +53,7 @@ class NonlinearWiechertN(ModelParams):
         if not (len(self.k) == len(self.b) == len(self.kappa)) or not self.k:
             raise ParameterError("k", "needs n >= 1 branches with one k_j, b_j, kappa_j each")
         for name, value in self.as_dict().items():
-            exponent = name.startswith("kappa")
-            if not (math.isfinite(value) and (value >= 0 if exponent else value > 0)):
-                bound = ">= 0" if exponent else "> 0"
-                raise ParameterError(name, f"must be finite and {bound}, got {value}")
+            require_finite(name, value, strict=not name.startswith("kappa"))
 
     @property
     def branches(self) -> int:

@@ -33,7 +33,7 @@ from typing import Self
 
 import numpy as np
 
-from tissuesim.errors import ModelValidityError, ParameterError
+from tissuesim.errors import ModelValidityError, ParameterError, require_finite
 from tissuesim.rheology import kernel
 from tissuesim.rheology.base import ModelParams, _as_float
 from tissuesim.rheology.generalized_maxwell import _branch_count
@@ -65,10 +65,7 @@ class QuasiLinearViscoelastic(ModelParams):
         if len(self.g) != len(self.tau) or not self.g:
             raise ParameterError("g", "needs n >= 1 Prony terms with one g_i and one tau_i each")
         for name, value in self.as_dict().items():
-            ok = value >= 0 if name.startswith("g") else value > 0
-            if not (math.isfinite(value) and ok):
-                bound = ">= 0" if name.startswith("g") else "> 0"
-                raise ParameterError(name, f"must be finite and {bound}, got {value}")
+            require_finite(name, value, strict=not name.startswith("g"))
         if not self.g_inf > 0:
             raise ParameterError("g1", f"the fractions must sum below 1, got {sum(self.g)}")
 

@@ -34,7 +34,7 @@ Where the numbers come from:
 import math
 from dataclasses import dataclass
 
-from tissuesim.errors import ParameterError
+from tissuesim.errors import ParameterError, require_finite
 
 MODES = ("shaft", "cartesian")
 
@@ -84,13 +84,9 @@ class DeviceSpec:
                 "mode", f"unknown device mode {self.mode!r} (known: shaft, cartesian)"
             )
         for name in ("force_limit", "mass", "travel"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(name, f"must be finite and > 0, got {value}")
+            require_finite(name, getattr(self, name))
         for name in ("force_resolution", "damping"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ParameterError(name, f"must be finite and >= 0, got {value}")
+            require_finite(name, getattr(self, name), strict=False)
         if self.force_resolution >= self.force_limit:
             raise ParameterError("force_resolution", "must be below the force limit")
 

@@ -33,7 +33,7 @@ stable at 1 ms); the device force is the one rendered for this tick.
 import math
 from dataclasses import dataclass
 
-from tissuesim.errors import ParameterError
+from tissuesim.errors import ParameterError, require_finite
 from tissuesim.teleop.device import DeviceSpec
 
 INTENTS = ("depth", "force")
@@ -55,9 +55,7 @@ class Hand:
 
     def __post_init__(self) -> None:
         for name in ("mass", "damping", "stiffness"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(name, f"must be finite and > 0, got {value}")
+            require_finite(name, getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -89,13 +87,9 @@ class Intent:
         if self.kind not in INTENTS:
             raise ParameterError("intent", f"unknown intent {self.kind!r} (known: depth, force)")
         for name in ("target", "speed", "release_speed"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(name, f"must be finite and > 0, got {value}")
+            require_finite(name, getattr(self, name))
         for name in ("hold", "rest"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ParameterError(name, f"must be finite and >= 0, got {value}")
+            require_finite(name, getattr(self, name), strict=False)
         if not (isinstance(self.cycles, int) and self.cycles >= 1):
             raise ParameterError("cycles", f"must be an integer >= 1, got {self.cycles}")
         if not all(math.isfinite(v) for v in self.lateral):

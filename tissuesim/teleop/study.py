@@ -52,7 +52,7 @@ from functools import cache
 import numpy as np
 
 from tissuesim import library
-from tissuesim.errors import ParameterError
+from tissuesim.errors import ParameterError, require_finite
 from tissuesim.teleop.channel import ChannelSpec
 from tissuesim.teleop.experiment import Setup
 from tissuesim.teleop.loop import PHASES as OPERATOR_PHASES
@@ -87,9 +87,7 @@ class Observer:
         if not self.cues or any(c not in CUES for c in self.cues):
             raise ParameterError("cues", f"must be a subset of {CUES}, got {self.cues}")
         for name in ("force_weber", "stiffness_weber"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(name, f"must be finite and > 0, got {value}")
+            require_finite(name, getattr(self, name))
 
     @property
     def weber(self) -> np.ndarray:
