@@ -184,14 +184,15 @@ def _contact(net, s_history, dt, jumps=()):
     return out
 
 
-def _assert_same_state(step, driven):
-    """The contact step's element state is the driven elements': depths bit for bit, the
-    rest to the fast pass's exponential (an ulp of ``math.exp``; achieved 4.4e-16)."""
-    assert np.array_equal(step.x, driven.x0)
+def _assert_same_state(step, driven, nodes=slice(None)):
+    """The contact step's element state (of its ``nodes``) is the driven elements':
+    depths bit for bit, the rest to the fast pass's exponential (an ulp of ``math.exp``;
+    achieved 4.4e-16)."""
+    assert np.array_equal(step.x[nodes], driven.x0)
     for got, want in ((step.force, driven.force), (step.tangent, driven.tangent_stiffness()),
                       (step.d, driven.d), (step.branch_forces, driven.branch_forces),
                       (step.rate, driven.rate)):  # fmt: skip
-        assert np.abs(got - want).max() <= 1e-14 * np.abs(want).max()
+        assert np.abs(got[..., nodes] - want).max() <= 1e-14 * np.abs(want).max()
 
 
 @pytest.mark.parametrize(
@@ -240,11 +241,8 @@ def test_a_step_with_pressed_released_and_resting_nodes_treats_each_as_alone():
     for k, step in enumerate(states):
         driven.step(depth[k], 1e-3 if k else 0.0)
         assert np.array_equal(step.x[:2], driven.x0) and step.touch[:2].all() == (k > 0)
-        pairs = ((step.force, driven.force), (step.tangent, driven.tangent_stiffness()),
-                 (step.d, driven.d), (step.branch_forces, driven.branch_forces),
-                 (step.rate, driven.rate))  # fmt: skip
-        for got, want in pairs if k else ():  # step 0 (a jump at the surface): untouched
-            assert np.abs(got[..., :2] - want).max() <= 1e-14 * np.abs(want).max()
+        if k:  # step 0 (a jump at the surface) leaves them untouched
+            _assert_same_state(step, driven, nodes=slice(0, 2))
         assert step.touch[3] == 0 and step.x[3] == 0.0 and step.force[3] == 0.0
         assert not step.d[:, 3].any() and step.tangent[3] == 0.0
     released = states[200:]

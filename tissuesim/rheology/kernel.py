@@ -149,20 +149,18 @@ energy_scalar = njit(inline="always", cache=True)(_energy)
 phi1_scalar = njit(inline="always", cache=True)(_phi1)
 
 
-@njit(cache=True)
-def _law_flat(which, k, kappa, d, out):
-    for i in range(out.shape[0]):
-        if which == 2:
-            out[i] = energy_scalar(k[i], kappa[i], d[i])
-        else:
-            out[i] = spring_scalar(k[i], kappa[i], d[i])[which]
-
-
-@njit(cache=True)
+@njit(inline="always", cache=True)
 def _law_one(which, k, kappa, d):
+    """Force (0), slope (1) or energy (2) of one spring."""
     if which == 2:
         return energy_scalar(k, kappa, d)
     return spring_scalar(k, kappa, d)[which]
+
+
+@njit(cache=True)
+def _law_flat(which, k, kappa, d, out):
+    for i in range(out.shape[0]):
+        out[i] = _law_one(which, k[i], kappa[i], d[i])
 
 
 def _law(which: int, k, kappa, d) -> np.ndarray:

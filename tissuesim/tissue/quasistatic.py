@@ -116,8 +116,8 @@ class QuasiStaticTissue(Tissue):
         face = model.geom(face_geom)
         self.face, self.body = face.id, int(face.bodyid[0])
         self.shape = shape_of(model, self.face)
-        self.xy = np.ascontiguousarray(grid.node_xy() + np.asarray(center, dtype=float))
-        self._x, self._y = (np.ascontiguousarray(c) for c in self.xy.T)  # for the loops
+        xy = grid.node_xy() + np.asarray(center, dtype=float)  # node positions, world [m]
+        self._x, self._y = (np.ascontiguousarray(c) for c in xy.T)  # contiguous: loops vectorise
         n = grid.n
         self.surface = np.empty(n)  # the indenter's depth over each node [m] (-inf: none)
         self.in_contact = np.zeros(n, dtype=np.uint8)
