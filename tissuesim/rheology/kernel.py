@@ -165,8 +165,8 @@ def _law_flat(which, k, kappa, d, out):
 
 def _law(which: int, k, kappa, d) -> np.ndarray:
     """The law over broadcast arrays (compiled on first use: no start-up cost); three
-    scalars give a 0-d array without building any (a controller's per-step call: 1 us,
-    not 15 us)."""
+    scalars give a 0-d array without building any (about 3 us a call: the force
+    controller's step went from 116 to 39 us)."""
     if np.ndim(k) == 0 and np.ndim(kappa) == 0 and np.ndim(d) == 0:
         return np.asarray(_law_one(which, float(k), float(kappa), float(d)))
     shape = np.broadcast_shapes(np.shape(k), np.shape(kappa), np.shape(d))
