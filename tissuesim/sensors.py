@@ -108,6 +108,16 @@ class DeepestNode(Sensor):
         out[0] = session.tissue.deepest
 
 
+class LayerStrain(Sensor):
+    """The layer's largest equivalent strain (pressure over the small-strain modulus's
+    law, :mod:`tissuesim.tissue.layer`): what the node law is evaluated at."""
+
+    columns = (Column("max_strain", "1", "tissue/max_strain", "largest equivalent strain"),)
+
+    def read(self, session, out: np.ndarray) -> None:
+        out[0] = session.tissue.max_strain
+
+
 class CentreBranches(Sensor):
     """Forces in the Maxwell branches of the node nearest the patch centre."""
 

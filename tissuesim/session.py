@@ -29,6 +29,7 @@ from tissuesim.sensors import (
     ContactForce,
     DeepestNode,
     Joints,
+    LayerStrain,
     Sensor,
     TipPosition,
     TissueReaction,
@@ -55,6 +56,7 @@ class Recording:
         wall_time_s, steps: cost of the run; step_seconds: wall time of every step [s].
         timestep: the physics step [s].
         scene: the composed scene (arm kinematics, placement, grid) for viewers.
+        notes: what the tissue met that the user should know (warnings).
     """
 
     t: np.ndarray
@@ -67,6 +69,7 @@ class Recording:
     step_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
     timestep: float = 0.0
     scene: object = None
+    notes: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._index = {c.name: i for i, c in enumerate(self.columns)}
@@ -141,6 +144,8 @@ class Session:
         sensors = [ContactDepth(), TissueReaction(), ContactForce(), ArmForce()]
         sensors += driver.sensors()
         sensors += [TipPosition(), DeepestNode(), CentreBranches(self.tissue.elements.network.nb)]
+        if getattr(self.tissue, "layer", None) is not None:
+            sensors.append(LayerStrain())
         arm = self.scene.arm
         if arm is not None:
             sensors.append(Joints(self.scene.joint_names(), arm.joint_units()))
@@ -233,6 +238,7 @@ class Session:
             raise SimulationError("the run produced non-finite values")
         rec.wall_time_s, rec.steps, rec.step_seconds = wall, t.size - 1, step_seconds
         rec.timestep = self.timestep
+        rec.notes = self.tissue.notes()
         return rec
 
 

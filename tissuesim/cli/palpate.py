@@ -11,6 +11,7 @@ from tissuesim.errors import OptionError, ParameterError, ProtocolError, Validit
 from tissuesim.indenters import KINDS, Indenter
 from tissuesim.io import write_csv
 from tissuesim.tissue import CONTACT_MODES, DEFAULT_CONTACT, PATCH_SIDE
+from tissuesim.tissue.grid import COUPLINGS, SPECIMEN_HEIGHT, TISSUE_POISSON
 from tissuesim.units import parse_quantity
 
 DEFAULT_TISSUE = "beef-liver-nonlinear-specific"  # Table 4.6 (Table 4.4 nonlinear / 4e-4 m^2)
@@ -67,9 +68,31 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--cell", help="node spacing (default: 20 mm / grid)")
     p.add_argument(
+        "--coupling",
+        choices=COUPLINGS,
+        help="how the surface nodes act on each other: columns (independent, as in the "
+        "thesis), membrane (a surface tension, --lateral) or layer (the surface of a layer of "
+        "the tissue's material on a rigid base, docs/layer.md); default columns, or membrane "
+        "with --lateral",
+    )
+    p.add_argument(
         "--lateral",
-        default="0N/m",
-        help="surface tension of the lateral coupling (default 0N/m: off, as in the thesis)",
+        help="the membrane's surface tension (default: none; given alone it means "
+        "--coupling membrane)",
+    )
+    p.add_argument(
+        "--thickness",
+        help="tissue thickness on its rigid base (default 20mm, the thesis's specimens)",
+    )
+    p.add_argument(
+        "--poisson",
+        type=float,
+        help=f"the layer's Poisson's ratio, 0..0.5 (default {TISSUE_POISSON:g}: incompressible)",
+    )
+    p.add_argument(
+        "--at",
+        metavar="X,Y",
+        help="the surface point pressed, from the patch centre (default 0,0; e.g. 2mm,-1mm)",
     )
     common.add_protocol_args(p, "10s", ("ramp", "ramp-hold", "cycle", "file"), dt=False)
     out = common.add_output_args(
@@ -106,6 +129,50 @@ def _entry(name: str, force: bool, seen: list):
     return entry, specific
 
 
+def _coupling(args) -> tuple[str, float]:
+    """The coupling and the membrane's tension [N/m] the options ask for."""
+    lateral = parse_quantity(args.lateral, "stiffness", "--lateral") if args.lateral else 0.0
+    coupling = args.coupling or ("membrane" if lateral > 0 else "columns")
+    if coupling == "membrane" and not lateral > 0:
+        raise OptionError("--coupling membrane needs --lateral, a tension > 0 (e.g. 20N/m)")
+    if coupling != "membrane" and lateral > 0:
+        raise OptionError(f"--lateral is the membrane's tension: it has no effect on {coupling}")
+    if args.poisson is not None and coupling != "layer":
+        raise OptionError(f"--poisson is the layer's: it has no effect on {coupling}")
+    if args.poisson is not None and not 0.0 <= args.poisson <= 0.5:
+        raise ParameterError("poisson", f"must be in [0, 0.5], got {args.poisson}")
+    return coupling, lateral
+
+
+def _point(text: str) -> tuple[float, float]:
+    """``X,Y`` (lengths with units) [m]."""
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise OptionError(f"--at takes X,Y (e.g. 2mm,-1mm), got {text!r}")
+    x, y = (parse_quantity(v.strip(), "length", "--at") for v in parts)
+    return x, y
+
+
+def _describe(grid) -> str:
+    if grid.coupling == "membrane":
+        return f"membrane {grid.lateral:g} N/m"
+    if grid.coupling == "layer":
+        return f"layer {grid.thickness * 1e3:g} mm, Poisson {grid.poisson:g}"
+    return "columns"
+
+
+def _strain_notes(rec, entry) -> list[str]:
+    """The layer's local strain against the strain its tissue was measured to."""
+    v = entry.validity
+    if "max_strain" not in rec or v is None or not v.thickness_m:
+        return []
+    measured, reached = v.depth_m / v.thickness_m, float(rec["max_strain"].max())
+    if reached <= measured * (1 + 1e-9):
+        return []
+    return [f"the layer's local strain reached {reached:.3g}, beyond the {measured:.3g} "
+            f"{entry.name} was measured to: its law is extrapolated there"]  # fmt: skip
+
+
 def run(args) -> int:
     from tissuesim import palpation, scene, session
     from tissuesim.tissue import GridSpec
@@ -124,13 +191,32 @@ def run(args) -> int:
     if not 1 <= args.grid <= 256:
         raise ParameterError("grid", f"must be 1..256 nodes a side, got {args.grid}")
     cell = parse_quantity(args.cell, "length", "--cell") if args.cell else PATCH_SIDE / args.grid
-    lateral = parse_quantity(args.lateral, "stiffness", "--lateral")
+    coupling, lateral = _coupling(args)
+    # the node law is the specimen's: its height turns depth into strain
+    height = (entry.validity.thickness_m if entry.validity else None) or SPECIMEN_HEIGHT
+    thickness = height
+    if args.thickness:
+        thickness = parse_quantity(args.thickness, "length", "--thickness")
+        if not thickness > 0:
+            raise ParameterError("thickness", f"must be > 0, got {args.thickness}")
+        if coupling != "layer" and abs(thickness - height) > 1e-9 * height:
+            raise OptionError(
+                f"--thickness {args.thickness}: {coupling} carry the law of the "
+                f"{height * 1e3:g} mm specimen {entry.name} was measured on; another "
+                "thickness needs --coupling layer"
+            )
+    at = _point(args.at) if args.at else (0.0, 0.0)
     ind = Indenter.default(args.indenter)
     if args.indenter_size:
         ind = Indenter(
             args.indenter, parse_quantity(args.indenter_size, "length", "--indenter-size")
         )
-    grid = GridSpec(args.grid, args.grid, cell, lateral=lateral)
+    grid = GridSpec(args.grid, args.grid, cell, thickness=thickness, lateral=lateral,
+                    coupling=coupling, specimen_height=height,
+                    poisson=TISSUE_POISSON if args.poisson is None else args.poisson)  # fmt: skip
+    half = grid.size[0] / 2
+    if max(abs(at[0]), abs(at[1])) > half:
+        raise ParameterError("at", f"{args.at} is off the {2 * half * 1e3:g} mm patch")
     spec = scene.SceneSpec(arm=args.arm, indenter=ind, grid=grid, contact=args.contact)
     dt = scene.world_timestep()  # the protocol runs at the physics step
     proto = common.protocol(args)
@@ -164,7 +250,8 @@ def run(args) -> int:
         history = proto.history(dt)
 
     tissue = tissue_map.network(grid) if tissue_map else specific
-    job = palpation.Palpation(spec, tissue, history, frames_every=every if recording else 0)
+    job = palpation.Palpation(spec, tissue, history, frames_every=every if recording else 0,
+                              at=at)  # fmt: skip
     meta = {
         "tissue": entry.name,
         "source": entry.source,
@@ -172,7 +259,7 @@ def run(args) -> int:
         "protocol": history.description,
         "arm": args.arm,
         "indenter": f"{ind.kind} {ind.size * 1e3:g} mm",
-        "grid": f"{grid.nx} x {grid.ny} nodes, cell {cell * 1e3:g} mm, lateral {lateral:g} N/m",
+        "grid": f"{grid.nx} x {grid.ny} nodes, cell {cell * 1e3:g} mm, {_describe(grid)}",
         "contact": args.contact,
     }
     if tissue_map:
@@ -184,6 +271,9 @@ def run(args) -> int:
             live = common.streamer(log)
 
             rec = palpation.palpate(job, session.terminal_progress("palpate"), stream=live)
+            notes = rec.notes + _strain_notes(rec, entry)
+            for line in notes:
+                common.warn(f"warning: {line}")
             log.palpation(rec)
             log.force_depth(rec)
             log.blueprint()
@@ -219,9 +309,14 @@ def run(args) -> int:
             "nodes": [grid.nx, grid.ny],
             "cell_m": cell,
             "patch_m": list(grid.size),
+            "coupling": grid.coupling,
             "lateral_N_per_m": lateral,
             "thickness_m": grid.thickness,
+            "poisson": grid.poisson if grid.coupling == "layer" else None,
+            "specimen_height_m": grid.specimen_height if grid.coupling == "layer" else None,
         },
+        "at_m": list(at),
+        "warnings": notes,
         "protocol": history.description,
         "samples": int(rec.t.size),
         "peak_force_N": float(force[peak]),

@@ -7,10 +7,11 @@ into the state or not), and :func:`free_depth` (the depth at which a node's
 force is zero: a free surface).
 
 Entry points: :func:`advance` (every element to given depths: simulation,
-fitting, the MuJoCo-contact grid), :func:`run` (a whole sampled history in
-one call), :func:`contact_advance` (the quasi-static tissue surface under an
-indenter: each node at the deeper of the indenter's surface and its own free
-position). Beside them, for identification only: :func:`run_sensitivities`
+fitting, the MuJoCo-contact grid, the layer), :func:`run` (a whole sampled
+history in one call), :func:`contact_advance` (the quasi-static tissue surface
+under an indenter: each node at the deeper of the indenter's surface and its
+own free position), :func:`free_depths` and :func:`layer_commit` (the
+layer's bounds and its step). Beside them, for identification only: :func:`run_sensitivities`
 (:func:`run` with the forces' derivatives with respect to every parameter, the
 step differentiated as it is computed: an exact Jacobian for least squares) and
 :func:`qlv_run` (Fung's quasi-linear viscoelasticity, which does not map onto
@@ -366,6 +367,63 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
         deepest = max(deepest, se[0, i])
     totals[0], totals[1] = total, deepest
     return code
+
+
+@njit(cache=True)
+def free_depths(h, pe, pb, pid, gated, se, sb, which, out):
+    """The depth [m] at which each element in ``which`` would carry no force after a
+    step of ``h`` [s], into ``out`` (the layer's bound: a node off the indenter carries
+    no pressure); 0 for an element exactly at rest. Returns False if one did not
+    converge."""
+    inv_h = 1.0 / h if h > 0.0 else 0.0
+    nb = pb.shape[1]
+    for i in range(out.shape[0]):
+        if not which[i]:
+            continue
+        at_rest = se[0, i] == 0.0 and se[1, i] == 0.0
+        for j in range(nb):
+            at_rest = at_rest and sb[0, j, i] == 0.0
+        if at_rest:
+            out[i] = 0.0
+            continue
+        x = free_depth(i, pid[i], -math.inf, h, inv_h, pe, pb, gated, se, sb)
+        if not math.isfinite(x):
+            return False
+        out[i] = x
+    return True
+
+
+@njit(cache=True)
+def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull):
+    """Step every element to its equivalent depth ``x`` [m] over ``h`` [s], unless an
+    element of ``active`` (pressed by the indenter) would pull there: then ``pull``
+    marks those, nothing is written, and their number is returned (the contact set is
+    wrong). An element at rest that stays at depth 0 is skipped (it stays at rest).
+    Returns 0 when committed, -1 if a force is not finite."""
+    inv_h = 1.0 / h if h > 0.0 else 0.0
+    nb = pb.shape[1]
+    count = 0
+    for i in range(x.shape[0]):
+        p = False
+        if active[i]:
+            f, _ = node(i, pid[i], x[i], h, inv_h, pe, pb, gated, se, sb, False)
+            p = f < 0.0
+        pull[i] = p
+        count += p
+    if count:
+        return count
+    total = 0.0
+    for i in range(x.shape[0]):
+        if x[i] == 0.0 and se[0, i] == 0.0 and se[1, i] == 0.0:
+            at_rest = True
+            for j in range(nb):
+                at_rest = at_rest and sb[0, j, i] == 0.0
+            if at_rest:  # its tangent is left as it was: no pressed node is at rest
+                se[2, i] = se[3, i] = 0.0
+                continue
+        f, _ = node(i, pid[i], x[i], h, inv_h, pe, pb, gated, se, sb, True)
+        total += f
+    return 0 if math.isfinite(total) else -1
 
 
 def contact_scratch(n: int, nb: int) -> tuple:

@@ -65,6 +65,11 @@ class Tissue(ABC):
     def depths(self, data: mujoco.MjData) -> np.ndarray:
         """Node depths below the undeformed surface [m] (positive into the tissue)."""
 
+    def notes(self) -> list[str]:
+        """What the run met that its user should know (e.g. the indenter reached the
+        patch edge), one sentence each; empty by default."""
+        return []
+
     def update_visual(self) -> None:  # noqa: B027 - a tissue whose nodes are bodies needs none
         """Refresh what MuJoCo's viewer draws of the surface from the node depths."""
 

@@ -45,6 +45,7 @@ from tissuesim.rheology import ModelParams, Network, kernel
 from tissuesim.rheology.elements import overflow_message
 from tissuesim.tissue.base import Tissue
 from tissuesim.tissue.grid import GridSpec
+from tissuesim.tissue.layer import Layer
 from tissuesim.tissue.membrane import Membrane
 from tissuesim.tissue.shapes import lowest_points, shape_of
 
@@ -130,10 +131,23 @@ class QuasiStaticTissue(Tissue):
         self._kernel_args = (e.pe, e.pb, e.pid, e.gated, e.se, e.sb, self.in_contact,
                              self._totals, kernel.contact_scratch(n, e.network.nb))  # fmt: skip
         self._implicit = self._implicit_setup(model)
-        self.membrane = None
-        if grid.lateral > 0:
+        self.membrane = self.layer = None
+        if grid.coupling == "membrane":
             self.membrane = Membrane(grid.nx, grid.ny, grid.lateral, grid.fixed_edges)
             self._trial_force, self._trial_tangent = np.empty(n), np.empty(n)
+        elif grid.coupling == "layer":
+            self.layer = Layer(grid.nx, grid.ny, grid.cell, grid.thickness, grid.poisson,
+                               grid.specimen_height)  # fmt: skip
+            self._lower = np.zeros(n)  # free depths this step [m]
+            self._xeq = np.zeros(n)  # equivalent depths being solved for [m]
+            self._u = np.zeros(n)  # surface depths [m]
+            self._k = np.zeros(n)  # each node's share of the contact stiffness [N/m]
+            self._pull = np.zeros(n, dtype=np.bool_)
+            edge = np.zeros((grid.ny, grid.nx), dtype=bool)
+            edge[[0, -1], :] = edge[:, [0, -1]] = True
+            self._edge = edge.ravel()
+            self.edge_contact = False  # the indenter pressed a node on the patch edge
+        self.max_strain = 0.0  # the layer's largest equivalent strain this step [-]
         self.pressing = np.zeros(n)  # force the indenter presses each node with [N]
 
     def _implicit_setup(self, model: mujoco.MjModel):
@@ -151,7 +165,7 @@ class QuasiStaticTissue(Tissue):
 
     # ---------------------------------------------------------- read-outs
     def depths(self, data: mujoco.MjData | None = None) -> np.ndarray:
-        return self.elements.x0
+        return self._u if self.layer is not None else self.elements.x0
 
     @property
     def deepest(self) -> float:
@@ -174,7 +188,10 @@ class QuasiStaticTissue(Tissue):
                       self._y, self._low, self._high)  # fmt: skip
         np.negative(self._low, out=self.surface)  # surface at z = 0: depth = -height
         e = self.elements
-        if self.membrane is None:
+        tangent = e.se[4]
+        if self.layer is not None:
+            pressing, tangent = self._advance_layer(h)
+        elif self.membrane is None:
             code = kernel.contact_advance(self.surface, h, *self._kernel_args)
             if code == 1:
                 raise ModelValidityError(overflow_message(e.x0))
@@ -196,12 +213,50 @@ class QuasiStaticTissue(Tissue):
             self._totals[:] = e.force.sum(), x.max()
         self.pressing[:] = pressing
         ref = d.xipos[self.body]
-        _contact_wrench(self._x, self._y, self.pressing, e.se[4], self.in_contact, ref,
+        _contact_wrench(self._x, self._y, self.pressing, tangent, self.in_contact, ref,
                         self._wrench, self._K)  # fmt: skip
         fz, tx, ty = self._wrench[:3]
         self._xfrc[2], self._xfrc[3], self._xfrc[4] = fz, tx, ty
         if self._implicit is not None:
             self._set_implicit(m, d)
+
+    def _advance_layer(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """One step of the layer (:meth:`Layer.contact`): its pressing forces [N] and
+        each node's share of the contact stiffness [N/m]. A node's element works on its
+        equivalent depth; the surface it shows is ``G x``."""
+        e = self.elements
+        args = (h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb)
+
+        def free_depth(mask):
+            if not kernel.free_depths(*args, mask, self._lower):
+                raise SimulationError("a free node of the layer did not converge")
+
+        def commit(x, active):
+            code = kernel.layer_commit(x, *args, active, self._pull)
+            if code < 0:
+                raise ModelValidityError(overflow_message(x))
+            return self._pull if code else None
+
+        x = self._xeq
+        np.multiply(e.rate, h, out=x)  # warm start: the last step's rate carried on
+        x += e.x0
+        u, active = self.layer.contact(self.surface, x, self.in_contact != 0, self._lower,
+                                       free_depth, commit)  # fmt: skip
+        self._u[:] = u
+        self.in_contact[:] = active
+        self._totals[:] = e.force.sum(), u.max()
+        self.max_strain = float(x.max()) / self.layer.height
+        self.edge_contact = self.edge_contact or bool(active[self._edge].any())
+        # dF/dd of a flat indenter: each pressed node's tangent times its response
+        np.multiply(e.se[4], self.layer.unit_response(active), out=self._k)
+        return np.where(active, e.force, 0.0), self._k
+
+    def notes(self) -> list[str]:
+        if self.layer is not None and self.edge_contact:
+            return ["the indenter pressed the patch edge: the layer beyond the patch carries "
+                    "no load, so the edge acts as a punch's edge there (use a larger patch, "
+                    "--cell or --grid)"]  # fmt: skip
+        return []
 
     def _apply(self, m: mujoco.MjModel, d: mujoco.MjData, new_step: bool) -> None:
         d.xfrc_applied[self.body] = self._xfrc
@@ -222,7 +277,7 @@ class QuasiStaticTissue(Tissue):
             return
         adr = model.hfield_adr[hid]
         top = model.hfield_size[hid, 2]
-        elevation = np.clip(1.0 - self.elements.x0 / top, 0.0, 1.0)
+        elevation = np.clip(1.0 - self.depths() / top, 0.0, 1.0)
         model.hfield_data[adr : adr + self.grid.n] = elevation
 
 

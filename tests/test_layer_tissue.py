@@ -1,0 +1,200 @@
+"""The layer coupling in MuJoCo (``GridSpec(coupling="layer")``) against independent paths.
+
+- the layer operator alone (no MuJoCo, no element kernel) for elastic contact;
+- the correspondence principle for linear viscoelastic tissue: a flat punch's
+  force is its elastic stiffness times the uniaxial stress history (computed
+  by the lumped element), and a sphere's follows Lee and Radok's hereditary
+  integral of Hertz's force (computed here by quadrature of the relaxation
+  modulus);
+- the arm and the kinematic indenter.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from tissuesim import library, protocols, scene
+from tissuesim.cli import main
+from tissuesim.indenters import Indenter
+from tissuesim.palpation import Palpation, palpate
+from tissuesim.rheology import KelvinVoigt
+from tissuesim.simulate import simulate
+from tissuesim.tissue import GridSpec
+from tissuesim.tissue.layer import Layer
+
+H = 0.02  # [m] the specimens' height: strain = equivalent depth / H
+SPRING = KelvinVoigt(k=5e5, b=1e-6)  # [N/m^3, N s/m^3]: E = k H = 10 kPa, damping negligible
+E = SPRING.k * H
+LINEAR = library.get("beef-liver-A").specific_params()  # a linear Wiechert, Table 4.3 per m^2
+
+
+def run(indenter, history, tissue, n=16, side=0.02, arm="mocap", thickness=H, **kw):
+    grid = GridSpec(n, n, side / n, thickness=thickness, coupling="layer", **kw)
+    spec = scene.SceneSpec(arm=arm, indenter=indenter, grid=grid)
+    return palpate(Palpation(spec, tissue, history, frames_every=50))
+
+
+def _commit(x, active):
+    """A linear spring pulls below zero strain."""
+    pull = active & (x < 0)
+    return pull if pull.any() else None
+
+
+def elastic_force(layer, s):
+    """Elastic contact by the operator alone: force [N] per unit modulus [m^2]."""
+    lower, x = np.zeros(layer.n), np.zeros(layer.n)
+
+    def free_depth(mask):
+        lower[mask] = 0.0
+
+    layer.contact(s, x, np.isfinite(s) & (s > 0), lower, free_depth, _commit)
+    return float(x.sum()) / layer.height * layer.cell**2
+
+
+def node_xy(n, side):
+    return GridSpec(n, n, side / n).node_xy().T
+
+
+def test_the_layer_in_mujoco_equals_the_operator_alone():
+    n, side, R, d = 16, 0.02, 5e-3, 1e-3
+    rec = run(Indenter("sphere", R), protocols.ramp_hold(d, 1e-3, 0.1, 1e-3), SPRING, n, side)
+    X, Y = node_xy(n, side)
+    rho2 = X * X + Y * Y
+    s = np.where(rho2 < R * R, d - (R - np.sqrt(np.maximum(R * R - rho2, 0))), -np.inf)
+    alone = E * elastic_force(Layer(n, n, side / n, H, 0.5, H), s)
+    assert rec["force_N"][-1] == pytest.approx(alone, rel=1e-7)  # achieved 5.6e-11
+    # the surface the recording shows beyond the contact is the layer's, not flat
+    dent = rec.frames[-1]
+    outside = rho2 > (1.5 * math.sqrt(R * d)) ** 2
+    assert dent[outside].max() > 0.1 * d  # achieved 0.22 d: pulled down beside the sphere
+
+
+def test_a_flat_punch_on_linear_viscoelastic_tissue_is_its_stiffness_times_the_stress():
+    """Correspondence principle, constant contact: F(t) = S E-hereditary(d) = S H sigma(t),
+    sigma the uniaxial stress of the same depth history (the lumped element per m^2)."""
+    n, side, a = 16, 0.02, 0.01
+    history = protocols.ramp_hold(1e-3, 100e-3 / 60, 1.0, 1e-3)
+    rec = run(Indenter("flat", a), history, LINEAR, n, side)
+    X, Y = node_xy(n, side)
+    on = (np.abs(X) < a / 2) & (np.abs(Y) < a / 2)
+    S = elastic_force(Layer(n, n, side / n, H, 0.5, H), np.where(on, 1.0, -np.inf))  # [m]
+    sigma = simulate(LINEAR, protocols.from_samples(rec.t, rec["depth_m"])).force  # [Pa]
+    touching = rec["depth_m"] > 1e-5
+    ratio = rec["force_N"][touching] / (S * H * sigma[touching])
+    assert np.abs(ratio - 1).max() < 1e-8  # achieved 1.1e-10
+
+
+@pytest.mark.parametrize("rate", [0.5e-3, 5e-3])  # [m/s]: ramps of 2 s and 0.2 s
+def test_a_sphere_on_linear_viscoelastic_tissue_follows_lee_and_radok(rate):
+    """Lee and Radok (1960): with a growing contact, F(t) = 4 sqrt(R) / (3 (1 - nu^2))
+    int E(t - s) d(delta^3/2)(s), E(t) = H (k0 + sum k_j exp(-t k_j / b_j)) the uniaxial
+    relaxation modulus of the Wiechert element; a thick layer (a half-space)."""
+    n, side, R, d = 24, 0.012, 4e-3, 0.5e-3
+    history = protocols.ramp_hold(d, rate, 0.5, 1e-3)
+    rec = run(Indenter("sphere", R), history, LINEAR, n, side, thickness=1.0)
+    p = LINEAR
+    t, delta = rec.t, np.maximum(rec["depth_m"], 0.0)
+
+    def modulus(age):
+        return H * (p.k0 + p.k1 * np.exp(-age * p.k1 / p.b1) + p.k2 * np.exp(-age * p.k2 / p.b2))
+
+    increments = np.diff(delta**1.5, prepend=0.0)
+    mid = t - np.diff(t, prepend=t[0]) / 2  # each increment at the middle of its step
+    lee_radok = (
+        np.array(
+            [(modulus(tk - mid[: k + 1]) * increments[: k + 1]).sum() for k, tk in enumerate(t)]
+        )
+        * 4
+        * math.sqrt(R)
+        / (3 * 0.75)
+    )
+    peak = lee_radok.max()
+    assert np.abs(rec["force_N"] - lee_radok).max() < 0.025 * peak  # achieved 1.5 %, 1.1 %
+
+
+def test_the_identification_plate_on_a_layer_is_a_punch_of_the_patch_size():
+    """A plate larger than the patch: the layer continues beyond the patch unloaded, so
+    the patch is a square punch on it (stiffer than the columns' element x area, the cut
+    specimen's uniaxial test), and the run says so."""
+    n, side, d = 12, 0.02, 1e-3
+    history = protocols.ramp_hold(d, 1e-3, 0.1, 1e-3)
+    rec = run(Indenter("flat", 0.03), history, SPRING, n, side)
+    square = E * elastic_force(Layer(n, n, side / n, H, 0.5, H), np.full(n * n, d))
+    assert rec["force_N"][-1] == pytest.approx(square, rel=1e-7)  # achieved
+    columns = SPRING.k * side * side * d
+    assert rec["force_N"][-1] / columns > 2  # achieved 3.1: confined by the layer around it
+    assert any("patch edge" in note for note in rec.notes)
+
+
+def test_the_arm_and_the_kinematic_indenter_agree_on_the_layer():
+    history = protocols.ramp_hold(1e-3, 100e-3 / 60, 0.3, 1e-3)
+    curves = [run(Indenter("sphere", 5e-3), history, LINEAR, arm=arm) for arm in ("mocap", "psm")]
+    mocap, psm = (np.interp(curves[0].t, c.t, c["force_N"]) for c in curves)
+    assert np.abs(psm - mocap).max() < 0.02 * mocap.max()  # achieved 0.9 %
+
+
+def _palpate(tmp_path, *argv):
+    return main(
+        [
+            "palpate",
+            "--arm",
+            "mocap",
+            "--grid",
+            "12",
+            "--depth",
+            "1mm",
+            "--hold",
+            "0.1s",
+            "--out",
+            str(tmp_path / "p.csv"),
+            "--no-plot",
+            "--rerun",
+            "off",
+            "--json",
+            *argv,
+        ]
+    )
+
+
+def test_cli_palpate_with_the_layer_reports_it(tmp_path, capsys):
+    code = _palpate(
+        tmp_path,
+        "--coupling",
+        "layer",
+        "--indenter",
+        "sphere",
+        "--tissue",
+        "beef-liver-A",
+        "--thickness",
+        "15mm",
+        "--at",
+        "1mm,-2mm",
+    )
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["grid"]["coupling"] == "layer"
+    assert summary["grid"]["thickness_m"] == pytest.approx(0.015)
+    assert summary["at_m"] == pytest.approx([1e-3, -2e-3])
+    assert "max_strain" in (tmp_path / "p.csv").read_text().splitlines()[0]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--coupling", "layer", "--poisson", "0.7"], "poisson"),
+        (["--poisson", "0.4"], "no effect on columns"),
+        (["--coupling", "layer", "--lateral", "20N/m"], "no effect on layer"),
+        (["--coupling", "membrane"], "needs --lateral"),
+        (["--thickness", "10mm"], "needs --coupling layer"),
+        (["--at", "30mm,0mm"], "off the 20 mm patch"),
+        (["--at", "1mm"], "X,Y"),
+        (["--coupling", "layer", "--thickness", "2mm"], "two cells"),
+    ],
+)
+def test_bad_layer_options_are_one_line(argv, message, tmp_path, capsys):
+    assert _palpate(tmp_path, *argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "p.csv").exists()
