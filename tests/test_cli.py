@@ -1,10 +1,13 @@
 """The command line: outputs and summaries (bad inputs: tests/test_contract.py)."""
 
 import json
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tissuesim import io
 from tissuesim.cli import main
 from tissuesim.io import read_si_curve
 from tissuesim.protocols import ramp_hold
@@ -122,3 +125,72 @@ def test_param_overrides_an_explicit_tissue_and_says_so(tmp_path, capsys):
     df = read_si_curve(out).f - read_si_curve(base).f
     x = read_si_curve(base).x
     assert np.allclose(df, (9.72 - 4.86) * x, rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------- testing-machine exports, strict JSON
+ECOFLEX = Path(__file__).parent / "data" / "ecoflex-specimens"  # CC BY 4.0, see SOURCE.md
+
+
+def strict(text: str):
+    """Parse JSON as a strict parser does (JavaScript, Go, serde_json): NaN and Infinity
+    are errors, not numbers."""
+
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_simulate_reads_the_depth_history_of_a_testing_machine_export(tmp_path, capsys):
+    """The export 'fit --curve' reads (metadata lines, Time (s), Compression (mm), Load (N))
+    is a depth history too: its times and depths, converted to SI, are simulated."""
+    out = tmp_path / "o.csv"
+    export = ECOFLEX / "EF30_0T_A2.csv"
+    argv = ["simulate", "--tissue", "beef-liver-nonlinear", "--protocol", "file", "--file",
+            str(export), "--out", str(out), "--no-plot"]  # fmt: skip
+    assert main(argv) == 0
+    sim, meas = read_si_curve(out), io.read_curve(export)
+    assert np.array_equal(sim.t, meas.t) and np.array_equal(sim.x, meas.x)  # 58 rows, 3.8 mm
+    # without its force column it is still a depth history
+    lines = export.read_text().splitlines()
+    cut = tmp_path / "depth-only.csv"
+    cut.write_text("\n".join(lines[:7] + [",".join(r.split(",")[:2]) for r in lines[7:]]) + "\n")
+    assert main([*argv[:6], str(cut), "--out", str(out), "--no-plot"]) == 0
+    assert np.array_equal(read_si_curve(out).x, meas.x)
+
+
+def test_json_helper_writes_null_for_what_json_cannot_hold():
+    obj = {"a": math.inf, "b": [np.float64("nan"), np.int64(3)], "c": np.array([1.0, -math.inf]),
+           "d": (np.bool_(True), 0.5)}  # fmt: skip
+    assert strict(io.dumps_json(obj)) == {"a": None, "b": [None, 3], "c": [1.0, None],
+                                          "d": [True, 0.5]}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--hold", "1s", "--dt", "10ms", "--no-plot", "--out", "s.csv"],
+        # Kelvin on the 3.8 mm ramp: every parameter on a flat direction, standard errors
+        # infinite (written as Infinity before)
+        ["fit", "--model", "kelvin", "--curve", str(ECOFLEX / "EF30_0T_A1.csv"), "--starts",
+         "1", "--area", "1963.5mm2"],
+        ["fit", "--model", "kelvin", "--curve", str(ECOFLEX / "EF30_0T_A1.csv"), "--starts",
+         "1", "--posterior", "--steps", "20"],
+        ["compare", "--tissue", "beef-liver-nonlinear", "--curve",
+         str(ECOFLEX / "EF30_0T_A2.csv"), "--rmse", "1%"],
+    ],
+    ids=["simulate", "fit", "fit-posterior", "compare"],
+)  # fmt: skip
+def test_every_json_output_is_strict_json(argv, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code = main([*argv, "--json"])
+    assert code in (0, 1)  # compare: 1, the liver is not the silicone
+    report = strict(capsys.readouterr().out)
+    if argv[0] == "fit":
+        res = report["results"][0]
+        # a missing value is null, and the reason stands beside it
+        assert set(res["std_errors_missing"]) == {
+            n for n, v in res["std_errors"].items() if v is None
+        } == {"k0", "k1", "b1"}  # fmt: skip
+        assert "flat" in res["std_errors_missing"]["k0"]
+        assert res["param_units"] == {"k0": "N/m", "k1": "N/m", "b1": "Ns/m"}

@@ -28,6 +28,7 @@ from tissuesim.cli import build_parser, main
 
 MOCAP = ["--arm", "mocap", "--grid", "2"]  # a palpation that should never start, kept tiny
 SCAN = ["--arm", "mocap", "--points", "2"]  # a scan that should never start
+LIVER = ["--tissue", "beef-liver-nonlinear"]  # Table 4.4, lumped on 400 mm^2, to 4 mm
 KELVIN = ["--model", "kelvin", "--param", "k0=1N/m", "--param", "k1=1N/m", "--param", "b1=1Ns/m"]
 PROC = Path("/proc").is_dir()
 
@@ -237,6 +238,55 @@ BAD = [
      "invalid choice"),
     ("fit-save-qlv", ["fit", "--curve", "curve.csv", "--model", "qlv", "--save-tissue", "q"],
      "does not map onto the tissue network"),
+    # -------------------------------------------------------------- compare
+    ("compare-no-tissue", ["compare", "--curve", "curve.csv"], "required: --tissue"),
+    ("compare-no-curve", ["compare", *LIVER], "required: --curve"),
+    ("compare-unknown-tissue", ["compare", "--tissue", "pork", "--curve", "curve.csv"],
+     "unknown tissue 'pork'"),
+    ("compare-unusable", ["compare", "--tissue", "phase1-E-chicken-liver", "--curve",
+                          "curve.csv"], "unusable"),
+    ("compare-curve-missing", ["compare", *LIVER, "--curve", "missing.csv"], "no such file"),
+    ("compare-curve-bad", ["compare", *LIVER, "--curve", "bad.csv"], "not a number"),
+    ("compare-curve-no-force", ["compare", *LIVER, "--curve", "h.csv"],
+     "missing column 'force_N'"),
+    ("compare-curve-not-a-curve", ["compare", *LIVER, "--curve", "keep.csv"],
+     "neither an SI CSV"),
+    ("compare-curve-zero-force", ["compare", *LIVER, "--curve", "zero.csv"], "zero everywhere"),
+    ("compare-rmse-no-unit", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "1"],
+     "no unit"),
+    ("compare-rmse-not-a-percentage", ["compare", *LIVER, "--curve", "curve.csv", "--rmse",
+                                       "one%"], "not a percentage"),
+    ("compare-rmse-zero", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "0%"],
+     "must be finite and > 0"),
+    ("compare-rmse-nan", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "nan%"],
+     "must be finite and > 0"),
+    ("compare-max-negative", ["compare", *LIVER, "--curve", "curve.csv", "--max", "-5%"],
+     "must be finite and > 0"),
+    ("compare-max-wrong-unit", ["compare", *LIVER, "--curve", "curve.csv", "--max", "5mm"],
+     "not a force unit"),
+    ("compare-area-zero", ["compare", *LIVER, "--curve", "curve.csv", "--area", "0mm2"],
+     "must be > 0"),
+    ("compare-area-not-its-own", ["compare", *LIVER, "--curve", "curve.csv", "--area",
+                                  "1963.5mm2"], "lumped values of a 400 mm2 face, not 1963.5"),
+    ("compare-area-unknown-face", ["compare", "--tissue", "phase2-2", "--curve", "curve.csv",
+                                   "--area", "400mm2"], "unknown area"),
+    ("compare-specific-no-area", ["compare", "--tissue", "beef-liver-nonlinear-specific",
+                                  "--curve", "curve.csv"], "is specific"),
+    ("compare-beyond-range", ["compare", *LIVER, "--curve", "deep-curve.csv"], "use --force"),
+    ("compare-csv-is-the-curve", ["compare", *LIVER, "--curve", "curve.csv", "--csv",
+                                  "curve.csv"], "also an input"),
+    ("compare-csv-folder", ["compare", *LIVER, "--curve", "curve.csv", "--csv", "folder"],
+     "is a folder"),
+    ("compare-csv-empty", ["compare", *LIVER, "--curve", "curve.csv", "--csv", ""],
+     "--csv: the file name must not be empty"),
+    ("compare-csv-and-plot", ["compare", *LIVER, "--curve", "curve.csv", "--csv", "same.png",
+                              "--plot", "same.png"], "--csv and --plot both name"),
+    ("compare-plot-jpg", ["compare", *LIVER, "--curve", "curve.csv", "--plot", "c.jpg"],
+     "must end in .png"),
+    ("compare-no-plot-option", ["compare", *LIVER, "--curve", "curve.csv", "--no-plot"],
+     "unrecognized"),
+    ("compare-rerun-suffix", ["compare", *LIVER, "--curve", "curve.csv", "--rerun",
+                              "save:c.txt"], "must end in .rrd"),
     # -------------------------------------------------------------- control
     ("control-unknown-tissue", ["control", "--tissue", "pork"], "unknown tissue"),
     ("control-linear-tissue", ["control", "--tissue", "beef-liver-linear"], "nonlinear-wiechert"),
@@ -349,6 +399,8 @@ if PROC:  # unwritable although every permission check passes as root
         ("rerun-proc", ["simulate", "--rerun", "save:/proc/x.rrd"], "cannot create files"),
         ("palpate-plot-proc", ["palpate", *MOCAP, "--plot", "/proc/x.png"], "cannot create"),
         ("fit-plot-proc", ["fit", "--curve", "curve.csv", "--plot", "/proc/f.png"], "cannot"),
+        ("compare-csv-proc", ["compare", *LIVER, "--curve", "curve.csv", "--csv", "/proc/c.csv"],
+         "cannot create files"),
         ("fit-rerun-proc", ["fit", "--curve", "curve.csv", "--rerun", "save:/proc/f.rrd"],
          "cannot create"),
         ("control-plot-proc", ["control", "--plot", "/proc/c.png"], "cannot create files"),
@@ -383,8 +435,8 @@ SPECS = {
 def test_the_table_is_large_and_covers_every_command():
     commands = {argv[0] for _, argv, _ in BAD if argv}
     assert len(BAD) >= 60
-    assert commands >= {"simulate", "palpate", "scan", "fit", "control", "teleop", "tissues",
-                        "arm", "scene", "sweep"}  # fmt: skip
+    assert commands >= {"simulate", "palpate", "scan", "fit", "compare", "control", "teleop",
+                        "tissues", "arm", "scene", "sweep"}  # fmt: skip
 
 
 @pytest.fixture
@@ -407,6 +459,8 @@ def workdir(tmp_path, monkeypatch):
         f"{a},{1e-3 * a},{0.3 * a + 0.01 * a * a}\n" for a in t
     )
     (work / "curve.csv").write_text(curve)
+    (work / "deep-curve.csv").write_text("time_s,depth_m,force_N\n0,0,0\n1,3e-3,0.5\n2,6e-3,1.5\n")
+    (work / "zero.csv").write_text("time_s,depth_m,force_N\n0,0,0\n1,0.001,0\n")
     (work / "meas.png").write_text(curve)
     (work / "keep.csv").write_text("precious\n")
     (work / "folder").mkdir()

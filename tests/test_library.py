@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tissuesim import library
 from tissuesim.errors import LibraryError
@@ -132,6 +134,39 @@ def test_validity_names_what_is_outside():
     assert v.violations("step", 4e-3, None, 10.0)[0].quantity == "step"
     assert v.violations("ramp", 4e-3, 1.04e-2) == []  # within the 5 % slack on rates
     assert v.violations("file", 4e-3, 1.0, 1e6) == []  # a file: depth only
+
+
+def test_a_depth_or_hold_typed_as_printed_is_within_the_range():
+    """Issue 22: a tissue fitted on curves reaching 0.2258 mm refused a curve of the same set,
+    "depth 0.2258 mm is beyond the 0.2258 mm measured"."""
+    v = library.Validity(depth_m=0.22576e-3, hold_s=60.0)  # printed "0.2258 mm"
+    assert v.violations("file", 0.2258 * 1e-3) == []  # typed as printed: 1.8e-4 deeper
+    assert v.violations("file", 0.22576e-3 * (1 + 1e-12)) == []  # a unit conversion's rounding
+    assert v.violations("ramp-hold", 0.2259e-3, 1e-3, 60.05) == []  # 6.2e-4, 8.3e-4 beyond
+    found = v.violations("ramp-hold", 0.2261e-3, 1e-3, 60.1)  # 1.5e-3, 1.7e-3 beyond: refused
+    assert [x.quantity for x in found] == ["depth", "hold"]
+    assert v.violations("ramp-hold", 4e-3, 1e-3, 1e-9)[1:] == []  # no hold measured: any is
+    assert library.Validity(depth_m=4e-3, hold_s=0.0).violations("ramp-hold", 4e-3, 1e-3, 1e-9)
+
+
+@settings(max_examples=300)
+@given(
+    mantissa=st.floats(1.0, 9.9999),
+    exponent=st.integers(-6, -1),
+    excess=st.floats(0.0, 3e-3),  # the tolerance is 1e-3: both sides of it
+)
+def test_a_refused_depth_always_prints_beyond_its_bound(mantissa, exponent, excess):
+    """Messages print 4 significant digits: whatever is refused must read deeper."""
+    from tissuesim.cli.common import _violation
+
+    bound = mantissa * 10.0**exponent  # [m], 1 um to 1 m
+    found = library.Validity(depth_m=bound).violations("file", bound * (1 + excess))
+    if found:
+        msg = _violation(found[0])  # "depth A mm is beyond the B mm measured"
+        value, limit = msg.split(" mm is beyond the ")
+        assert float(value.removeprefix("depth ")) > float(limit.removesuffix(" mm measured"))
+    else:
+        assert excess <= library.RANGE_TOLERANCE + 1e-12  # the product's rounding
 
 
 def _kelvin_voigt(name, area, k):

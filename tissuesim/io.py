@@ -7,6 +7,7 @@ over; a failed write (no space left, ``/dev/full``) is an error.
 """
 
 import contextlib
+import math
 import os
 import stat
 import tempfile
@@ -277,6 +278,36 @@ def write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
         np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
 
+def json_ready(obj):
+    """``obj`` as strict JSON can hold it: numpy scalars and arrays as Python values,
+    tuples as lists, and every non-finite float (NaN, inf) as None.
+
+    JSON (RFC 8259) has no NaN or Infinity; Python's ``json`` writes them anyway, and
+    strict parsers (JavaScript's ``JSON.parse``, Go, Rust's serde_json) reject the whole
+    document. Where a value goes missing, the caller says why beside it.
+    """
+    if isinstance(obj, dict):
+        return {str(k): json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist())
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+def dumps_json(obj, indent: int | None = 2) -> str:
+    """``obj`` as strict JSON text (:func:`json_ready`; ``allow_nan=False`` guards it)."""
+    import json
+
+    return json.dumps(json_ready(obj), indent=indent, allow_nan=False)
+
+
 def write_json(path: str | Path, obj) -> None:
     """Write ``obj`` as indented JSON atomically, creating the folder (benchmark results)."""
     import json
@@ -310,12 +341,13 @@ def read_si_curve(path: str | Path, require_force: bool = True) -> Curve:
 _MEASURED_COLUMNS = {"Time (s)": 1.0, "Compression (mm)": 1e-3, "Load (N)": 1.0}
 
 
-def read_measured_curve(path: str | Path) -> Curve:
+def read_measured_curve(path: str | Path, require_force: bool = True) -> Curve:
     """Read a testing-machine export (e.g. the shared Ecoflex 00-30 ramp), converted to SI.
 
     Metadata lines before the header are skipped; the header must hold the
     columns ``Time (s)``, ``Compression (mm)`` (positive = compressing) and
-    ``Load (N)`` (positive = compressive). Depth is converted mm -> m.
+    ``Load (N)`` (positive = compressive; may be absent when not required: a depth
+    history). Depth is converted mm -> m.
 
     Raises:
         DataFileError: no header with those columns, non-numeric data, too few rows.
@@ -327,22 +359,36 @@ def read_measured_curve(path: str | Path) -> Curve:
         raise DataFileError(
             f"{p}: no header with columns {', '.join(_MEASURED_COLUMNS)} (measured-machine format)"
         )
-    data = _columns(p, lines, start, _MEASURED_COLUMNS, "measured-machine format")
-    return Curve(t=data["Time (s)"], x=data["Compression (mm)"], f=data["Load (N)"], source=str(p))
+    wanted = dict(_MEASURED_COLUMNS)
+    present = [c.strip() for c in lines[start].split(",")]
+    if not require_force and "Load (N)" not in present:
+        del wanted["Load (N)"]
+    data = _columns(p, lines, start, wanted, "measured-machine format")
+    return Curve(
+        t=data["Time (s)"], x=data["Compression (mm)"], f=data.get("Load (N)"), source=str(p)
+    )
 
 
-def read_curve(path: str | Path) -> Curve:
+def read_curve(path: str | Path, require_force: bool = True) -> Curve:
     """Read a measured force curve in either format, told apart by its first line.
 
     ``time_s,...`` starts an SI CSV (:func:`read_si_curve`); anything else is
-    taken for a testing-machine export (:func:`read_measured_curve`).
+    taken for a testing-machine export (:func:`read_measured_curve`). Without
+    ``require_force`` the force column may be absent (a depth history: ``f`` None).
     """
     p, lines = _read_lines(path)
     if not lines:
         raise DataFileError(f"{p}: file is empty")
     if lines[0].lstrip().startswith("time_s"):
-        return read_si_curve(p)
-    return read_measured_curve(p)
+        return read_si_curve(p, require_force)
+    if not any(line.startswith("Time (s)") for line in lines):
+        si = ",".join(SI_HEADER if require_force else SI_HEADER[:2])
+        machine = ",".join(_MEASURED_COLUMNS if require_force else list(_MEASURED_COLUMNS)[:2])
+        raise DataFileError(
+            f"{p}: neither an SI CSV (first line {si}) nor a testing-machine export (a header "
+            f"line {machine}); its first line is {lines[0][:40]!r}"
+        )
+    return read_measured_curve(p, require_force)
 
 
 def _read_lines(path: str | Path) -> tuple[Path, list[str]]:

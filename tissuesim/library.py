@@ -53,6 +53,15 @@ RATE_TOLERANCE = 0.05
 """Relative slack on a measured range's rates: machine speeds are nominal and a fitted
 entry's rate is a mean over its loading."""
 
+RANGE_TOLERANCE = 1e-3
+"""Relative slack on a measured range's depth and hold. Range messages print 4 significant
+digits, and two numbers printed alike at 4 digits differ by less than one unit of the
+fourth, 1e-3 of either: with this slack a refused depth always prints beyond its bound
+(never "depth 3.797 mm is beyond the 3.797 mm measured"), and a depth typed as printed is
+accepted. It is small against what a range means: 1e-3 of a 4 mm depth is 4 um, a force
+change of a few 1e-3 on a stiffening curve, below the 1 % spread between specimens of one
+material (tests/data/ecoflex-specimens)."""
+
 USER_LIBRARY_ENV = "TISSUESIM_LIBRARY"
 
 EXTRA_FIELDS = ("fit", "provenance", "specimen_area_m2", "control_c0_domain_N_per_m",
@@ -135,12 +144,13 @@ class Validity:
 
         Args:
             kind: ``step``, ``ramp``, ``ramp-hold``, ``cycle`` or ``file`` (a file
-                history is checked for its depth only).
+                history is checked for its depth only). Depth and hold are compared with
+                :data:`RANGE_TOLERANCE`, rates with :data:`RATE_TOLERANCE`.
             depth: deepest indentation [m]; rate: loading rate [m/s]; hold: time
                 held at depth [s] (None or 0: no hold).
         """
         out = []
-        if depth > self.depth_m:
+        if depth > self.depth_m * (1 + RANGE_TOLERANCE):
             out.append(Violation("depth", depth, None, self.depth_m))
         lo, hi = self.rate_m_s
         if kind == "step" and not self.ideal_step:
@@ -149,7 +159,8 @@ class Validity:
         fast = hi is not None and rate is not None and rate > hi * (1 + RATE_TOLERANCE)
         if (slow or fast) and kind != "file":
             out.append(Violation("rate", rate, lo, hi))
-        if hold and self.hold_s is not None and hold > self.hold_s and kind != "file":
+        long = self.hold_s is not None and hold and hold > self.hold_s * (1 + RANGE_TOLERANCE)
+        if long and kind != "file":
             out.append(Violation("hold", hold, None, self.hold_s))
         return out
 

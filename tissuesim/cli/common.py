@@ -4,16 +4,24 @@ tissue, and the output options (declared once here, checked before any work)."""
 import contextlib
 import math
 import os
+import re
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from tissuesim import protocols, rerun_log
-from tissuesim.errors import OptionError, OutputError, ProtocolError, ValidityError
-from tissuesim.io import Transaction, check_folder, check_output, check_stop, is_stream
+from tissuesim.errors import OptionError, OutputError, ProtocolError, UnitError, ValidityError
+from tissuesim.io import (
+    Transaction,
+    check_folder,
+    check_output,
+    check_stop,
+    is_stream,
+    read_curve,
+)
 from tissuesim.library import Entry, Violation
-from tissuesim.units import parse_quantity
+from tissuesim.units import parameter_dimension, parse_quantity, si_unit
 
 DEFAULT_DIR = Path("tissuesim-out")
 """Folder of the default outputs, created only when a default path is used."""
@@ -63,7 +71,9 @@ def add_protocol_args(p, hold: str, kinds: tuple[str, ...], dt: bool = True) -> 
     if dt:
         pr.add_argument("--dt", help=f"sample period, > 0 (default {DEFAULTS['dt']})")
     pr.add_argument(
-        "--file", help="SI CSV time_s,depth_m of the depth history (--protocol file; default none)"
+        "--file",
+        help="depth history (--protocol file; default none): SI CSV time_s,depth_m or a "
+        "testing-machine export (Time (s), Compression (mm)), the files 'fit --curve' reads",
     )
     p.set_defaults(default_hold=hold)
 
@@ -102,12 +112,23 @@ class Protocol:
     def history(self, dt: float | None = None) -> protocols.History:
         """The protocol sampled every ``dt`` [s] (a file keeps its own samples)."""
         if self.kind == "file":
-            return protocols.from_file(self.file)
+            return read_history(self.file)
         if self.kind == "step":
             return protocols.ideal_step(self.depth, self.hold, dt)
         if self.kind == "cycle":
             return protocols.cycles(self.depth, self.rate, self.cycles, dt, self.hold)
         return protocols.ramp_hold(self.depth, self.rate, self.hold or 0.0, dt)
+
+
+def read_history(path: str) -> protocols.History:
+    """The depth history of a file in either format :func:`tissuesim.io.read_curve` reads
+    (an SI CSV or a testing-machine export, its force column ignored), times from its
+    first sample [s], depths [m]."""
+    curve = read_curve(path, require_force=False)
+    return protocols.from_samples(
+        curve.t - curve.t[0], curve.x, {"protocol": "file", "file": str(path),
+                                        "rows": int(curve.t.size)}
+    )  # fmt: skip
 
 
 def protocol(args) -> Protocol:
@@ -283,6 +304,24 @@ def _g(value: float, factor: float) -> str:
     return f"{value * factor:.4g}"
 
 
+# --------------------------------------------------------------- parameters
+_OTHER_UNITS = {r"A": "N", r"B": "1/m", r"g[0-9]+": "", r"tau[0-9]+": "s"}
+"""SI units of the parameters outside units.parameter_dimension's naming (QLV's elastic
+force scale and exponent, Prony fractions and time constants)."""
+
+
+def param_unit(name: str, per_area: bool = False) -> str:
+    """SI unit of a model parameter for people to read, e.g. ``N/m``, ``Ns/m``, ``1/m``;
+    ``per_area``: of its specific value (Eq. 4.10), e.g. ``N/m/m^2`` (as 'tissuesim
+    tissues' writes it)."""
+    try:
+        unit = si_unit(parameter_dimension(name))
+    except UnitError:
+        unit = next((u for pattern, u in _OTHER_UNITS.items() if re.fullmatch(pattern, name)),
+                    "")  # fmt: skip
+    return unit + "/m^2" if per_area else unit
+
+
 # ------------------------------------------------------------------ outputs
 def add_json_arg(p, what: str = "the summary") -> None:
     p.add_argument(
@@ -292,21 +331,25 @@ def add_json_arg(p, what: str = "the summary") -> None:
 
 def add_output_args(
     p, stem: str, csv: str | None = None, plot: str = "optional", rerun: str = "off",
-    json_what: str = "the summary",
+    json_what: str = "the summary", csv_flag: str = "--out", csv_default: bool = True,
 ):  # fmt: skip
     """The output options, one declaration for every command; returns their group.
 
     Args:
         stem: default file name stem in ``tissuesim-out/``.
         csv: what ``--out`` holds (None: no ``--out``).
+        csv_flag: the CSV option's name (``--out``, or e.g. ``--csv``).
+        csv_default: the CSV is written to ``tissuesim-out/STEM.csv`` when the option is
+            not given (False: only when it is).
         plot: ``default`` (written to ``tissuesim-out/STEM.png`` unless ``--no-plot``)
             or ``optional`` (only with ``--plot``).
         rerun: default ``--rerun`` target (``off`` or ``save``: ``tissuesim-out/STEM.rrd``).
     """
     out = p.add_argument_group("output (a character device or FIFO is written in place)")
     if csv is not None:
+        where = f"{DEFAULT_DIR}/{stem}.csv" if csv_default else "none"
         out.add_argument(
-            "--out", metavar="FILE.csv", help=f"CSV {csv} (default {DEFAULT_DIR}/{stem}.csv)"
+            csv_flag, dest="out", metavar="FILE.csv", help=f"CSV {csv} (default {where})"
         )
     if plot == "default":
         out.add_argument(
@@ -323,7 +366,8 @@ def add_output_args(
         help=f"rerun recording: {rerun_log.TARGETS}; spawn without a display saves to "
         f"{DEFAULT_DIR}/{stem}.rrd (default {default})",
     )
-    p.set_defaults(output_stem=stem, rerun_default=default)
+    p.set_defaults(output_stem=stem, rerun_default=default, csv_flag=csv_flag,
+                   csv_default=csv_default)  # fmt: skip
     return out
 
 
@@ -363,12 +407,16 @@ def outputs(args, inputs: tuple[str | None, ...] = ()) -> Outputs:
     default path is used.
     """
     stem = args.output_stem
+    csv_flag = getattr(args, "csv_flag", "--out")
     csv = None
     if hasattr(args, "out"):
-        csv = Path(args.out) if args.out is not None else DEFAULT_DIR / f"{stem}.csv"
+        if args.out is not None:
+            csv = Path(args.out)
+        elif getattr(args, "csv_default", True):
+            csv = DEFAULT_DIR / f"{stem}.csv"
     if getattr(args, "no_plot", False) and args.plot is not None:
         raise OptionError("--no-plot and --plot contradict each other")
-    for option, value in (("--out", getattr(args, "out", None)), ("--plot", args.plot)):
+    for option, value in ((csv_flag, getattr(args, "out", None)), ("--plot", args.plot)):
         if value == "":
             raise OutputError(f"{option}: the file name must not be empty")
     plot = Path(args.plot) if args.plot is not None else None
@@ -376,7 +424,7 @@ def outputs(args, inputs: tuple[str | None, ...] = ()) -> Outputs:
         plot = DEFAULT_DIR / f"{stem}.png"
     target = rerun_log.parse_target(args.rerun or args.rerun_default, DEFAULT_DIR / f"{stem}.rrd")
 
-    named = [(csv, (), "--out"), (plot, PLOT_SUFFIXES, "--plot"), (target.path, (), "--rerun")]
+    named = [(csv, (), csv_flag), (plot, PLOT_SUFFIXES, "--plot"), (target.path, (), "--rerun")]
     uses_default = False
     checked = []
     for path, suffixes, option in named:
@@ -402,7 +450,7 @@ def outputs(args, inputs: tuple[str | None, ...] = ()) -> Outputs:
         if path.parent == DEFAULT_DIR:
             uses_default = True
     return Outputs(
-        csv=dict(checked).get("--out"),
+        csv=dict(checked).get(csv_flag),
         plot=dict(checked).get("--plot"),
         rerun=rerun_log.Target(target.mode, dict(checked).get("--rerun"), target.notice),
         default_dir=uses_default,

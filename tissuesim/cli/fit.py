@@ -1,7 +1,6 @@
 """``tissuesim fit``: identify model parameters from measured force curves."""
 
 import datetime
-import json
 import sys
 from pathlib import Path
 
@@ -189,7 +188,7 @@ def run(args) -> int:
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
     }
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(io.dumps_json(report))
     else:
         for r in results:
             rmse = ", ".join(f"{c.rmse_N:.4g} N ({100 * c.rmse_fraction_of_peak:.2f} %)"
@@ -201,6 +200,8 @@ def run(args) -> int:
                    if modulus else "")  # fmt: skip
             print(f"{r.model.name}: RMSE {rmse}{mod}; BIC {r.bic:.1f}; "
                   f"{r.evaluations} evaluations in {r.wall_time_s:.2f} s{flag}")  # fmt: skip
+            for line in _param_lines(r, area):
+                print(line)
         if args.model == "all":
             print(f"best by BIC: {best.model.name}")
         if validation is not None:
@@ -211,12 +212,14 @@ def run(args) -> int:
             print(f"best by predictive error: {validation[0].model}")
         if best.posterior is not None:
             ps = best.posterior
-            ci = ", ".join(f"{n} [{lo:.4g}, {hi:.4g}]" for n, (lo, hi) in ps["credible_95"].items())
             state = "converged" if ps["converged"] else "NOT converged (run longer: --steps)"
-            print(f"posterior of {best.model.name} ({ps['prior']} prior, {state}, "
-                  f"{ps['samples_per_s']:.0f} samples/s): 95 % intervals {ci}"
+            rate = "" if ps["samples_per_s"] is None else f", {ps['samples_per_s']:.0f} samples/s"
+            print(f"posterior of {best.model.name} ({ps['prior']} prior, {state}{rate}): "
+                  "median and central 95 % credible interval"
                   + (f"; undetermined: {', '.join(ps['undetermined'])}"
                      if ps["undetermined"] else ""))  # fmt: skip
+            for line in _posterior_lines(ps, area, set(best.model.area_scaled_fields())):
+                print(line)
         if saved:
             state = "usable" if saved["usable"] else "marked UNUSABLE"
             print(f"saved tissue {args.save_tissue!r} ({state}) -> {saved['file']}")
@@ -274,12 +277,105 @@ def _posterior(fit, args, best, curves, corner, tx) -> dict:
 
 
 def _summary(r, area: float | None) -> dict:
+    """A result for the JSON report: strict JSON (:func:`tissuesim.io.dumps_json` makes a
+    non-finite value null), and the reason beside every value that goes missing."""
     out = r.summary()
+    out["param_units"] = {n: common.param_unit(n) for n in out["params"]}
+    out["std_errors_missing"] = _missing(
+        r.std_errors, "not determined by the data: its direction of parameter space is flat "
+        "(Gauss-Newton), the standard error is infinite",
+    )  # fmt: skip
+    for c in out["curves"]:
+        e = c.get("small_strain_modulus_error")
+        if e is not None and not np.isfinite(e):
+            c["small_strain_modulus_error_missing"] = (
+                "the data's small-strain slope is zero: no relative error"
+            )
+    if r.posterior is not None:
+        ps = out["posterior"] = dict(r.posterior)
+        ps["autocorrelation_time_missing"] = _missing(
+            ps["autocorrelation_time_steps"], "the chain is too short to estimate it "
+            "(run longer: --steps)",
+        )  # fmt: skip
+        ps["effective_sample_size_missing"] = _missing(
+            ps["effective_sample_size"], "no autocorrelation time to divide by"
+        )
     if area is not None:
         out["specimen_area_m2"] = area
         out["specific_params"] = r.model.scaled(1.0 / area).as_dict()
+        out["specific_param_units"] = {
+            n: common.param_unit(n, per_area=n in r.model.area_scaled_fields())
+            for n in out["specific_params"]
+        }
         out["reference_params_400mm2"] = r.model.scaled(REFERENCE_AREA_M2 / area).as_dict()
     return out
+
+
+def _missing(values: dict[str, float], reason: str) -> dict[str, str]:
+    """The reason for each value that is not finite (written as null)."""
+    return {n: reason for n, v in values.items() if v is None or not np.isfinite(v)}
+
+
+def _param_lines(r, area: float | None) -> list[str]:
+    """Each parameter: estimate with unit, standard error (absolute and relative), and the
+    specific value (per m^2 of ``area``) when the area is known; a table."""
+    params = r.model.as_dict()
+    specific = r.model.scaled(1.0 / area).as_dict() if area is not None else None
+    scaled = set(r.model.area_scaled_fields())
+    rows = [["parameter", "estimate", "standard error (Gauss-Newton)"]]
+    if specific is not None:
+        rows[0].append(f"specific (per m^2 of the {area * 1e6:.5g} mm2 face)")
+    for n, v in params.items():
+        unit = common.param_unit(n)
+        se, rel = r.std_errors.get(n), r.rel_std_errors.get(n)
+        if se is None:
+            err = "not fitted"
+        elif not np.isfinite(se):
+            err = "not determined (flat direction)"
+        else:
+            err = f"+/- {_q(se, unit, '.3g')} ({100 * rel:.3g} %)"
+            if n in r.undetermined:
+                err += ", undetermined"
+        row = [n, _q(v, unit, ".6g"), err]
+        if specific is not None:
+            row.append(_q(specific[n], common.param_unit(n, per_area=n in scaled), ".6g"))
+        rows.append(row)
+    return _table(rows)
+
+
+def _q(value: float, unit: str, fmt: str) -> str:
+    """A value with its unit (none for a fraction)."""
+    return f"{value:{fmt}} {unit}" if unit else f"{value:{fmt}}"
+
+
+def _interval(lo: float, hi: float, unit: str) -> str:
+    return f"[{lo:.4g}, {hi:.4g}]" + (f" {unit}" if unit else "")
+
+
+def _table(rows: list[list[str]]) -> list[str]:
+    """Rows as lines, indented, each column as wide as its widest cell."""
+    widths = [max(len(row[j]) for row in rows) for j in range(len(rows[0]))]
+    return ["  " + "   ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+            for row in rows]  # fmt: skip
+
+
+def _posterior_lines(ps: dict, area: float | None, scaled: set[str]) -> list[str]:
+    """Each parameter's posterior median and central 95 % interval with its unit (lumped,
+    and specific per m^2 of ``area`` when known); a table."""
+    rows = [["parameter", "median", "95 % credible interval"]]
+    if area is not None:
+        rows[0] += ["specific median", "specific 95 % interval"]
+    for n, med in ps["median"].items():
+        unit = common.param_unit(n)
+        lo, hi = ps["credible_95"][n]
+        flag = ", undetermined" if n in ps["undetermined"] else ""
+        row = [n, _q(med, unit, ".4g"), _interval(lo, hi, unit) + flag]
+        if area is not None:
+            f = 1.0 / area if n in scaled else 1.0
+            u = common.param_unit(n, per_area=n in scaled)
+            row += [_q(med * f, u, ".4g"), _interval(lo * f, hi * f, u)]
+        rows.append(row)
+    return _table(rows)
 
 
 def _entry(args, r, measured, area) -> dict:

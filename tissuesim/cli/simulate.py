@@ -1,12 +1,11 @@
 """``tissuesim simulate``: reaction force of one element under a protocol."""
 
-import json
 import time
 
 from tissuesim import library, rerun_log
 from tissuesim.cli import common
 from tissuesim.errors import OptionError, ParameterError
-from tissuesim.io import write_csv
+from tissuesim.io import dumps_json, write_csv
 from tissuesim.rheology import model_class
 from tissuesim.simulate import simulate
 from tissuesim.units import parameter_dimension, parse_quantity
@@ -19,8 +18,9 @@ def add_parser(sub) -> None:
         "simulate",
         help="force of a tissue model under an indentation protocol (CSV, plot, JSON)",
         description="Simulate the reaction force of one lumped element. Quantities carry units "
-        "(4mm, 100mm/min, 60s, 1ms, 400mm2); files are SI. A library tissue runs only within "
-        "the range it was measured over (see 'tissuesim tissues') unless --force.",
+        "(4mm, 100mm/min, 60s, 1ms, 400mm2); output files are SI, and --protocol file reads "
+        "an SI CSV or a testing-machine export. A library tissue runs only within the range "
+        "it was measured over (see 'tissuesim tissues') unless --force.",
     )
     src = p.add_argument_group("tissue")
     src.add_argument(
@@ -142,7 +142,7 @@ def run(args) -> int:
         "wall_time_s": wall,
     }
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(dumps_json(summary))
     else:
         tail = f" -> {outs.csv}" + (f", {outs.plot}" if outs.plot else "")
         tail += f", {outs.rerun.path}" if outs.rerun.path else ""
