@@ -1,7 +1,13 @@
 """tissuesim/Palpate-v0: Gymnasium's checker, seeding, the lean loop against the session,
-actions and limits, the reward, the dm_env adapter and the scripted baseline."""
+actions and limits, bad actions and arguments, rendering, the reward, the dm_env adapter
+and the scripted baseline."""
 
+import json
 import math
+import os
+import subprocess
+import sys
+import textwrap
 
 import gymnasium
 import mujoco
@@ -14,10 +20,11 @@ from gymnasium.utils.env_checker import check_env
 import tissuesim.envs  # noqa: F401  (registers the environment)
 from tissuesim.drivers.kinematic import KinematicDriver
 from tissuesim.drivers.path import ContactPath
-from tissuesim.envs import ENV_ID, PalpateEnv
+from tissuesim.envs import ENV_ID, ActionError, InclusionPrior, PalpateEnv
 from tissuesim.envs.baseline import RasterBaseline, run_episode
 from tissuesim.envs.dm import DmEnv
 from tissuesim.envs.palpate import MAX_ACROSS, MAX_ALONG
+from tissuesim.errors import ParameterError, TissueSimError
 from tissuesim.scan import IDEAL_SENSOR
 from tissuesim.session import Session
 
@@ -177,6 +184,194 @@ def test_the_raster_baseline_localises_the_inclusion_in_most_episodes():
     assert sum(r["success"] for r in results) >= 4
     assert all(r["return"] > 0.5 for r in results if r["success"])
     assert policy.result is not None and policy.result.found
+
+
+# ------------------------------------------------- bad actions, bad arguments
+@pytest.fixture(scope="module")
+def small_env():
+    return PalpateEnv(grid=8, time_budget=0.5, sensor=IDEAL_SENSOR)
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        ([np.nan, 0, 0, 0, 0], r"must be finite, got v_along=nan"),
+        ([0, 0, np.inf, 0, -np.inf], r"got v_across_2=inf, estimate_y=-inf"),
+        ([0.0, 0.0, 0.0], r"shape \(5,\).*got shape \(3,\)"),
+        ([0.0] * 7, r"got shape \(7,\)"),
+        ([[0.0] * 5], r"got shape \(1, 5\)"),
+        ("fast", r"expected 5 numbers"),
+    ],
+)  # fmt: skip
+@pytest.mark.parametrize("arm", ["mocap", "psm"])
+def test_a_non_finite_or_misshapen_action_is_a_value_error_and_moves_nothing(
+    arm, action, message, small_env
+):
+    """Before: NaN left the kinematic tip at NaN for good (the PSM raised a MuJoCo
+    warning), 3 values raised IndexError and 7 were accepted. Now a ValueError naming the
+    values or shape, and the episode goes on from where it was."""
+    env = small_env if arm == "mocap" else _psm()
+    env.reset(seed=0)
+    press = np.array([1.0, 0.5, 0, 0, 0], dtype=np.float32)
+    for _ in range(20):
+        env.step(press)
+    before = (list(env.p_des), env.steps, env.data.qpos.copy())
+    with pytest.raises(ActionError, match=message) as err:
+        env.step(action)
+    assert isinstance(err.value, ValueError) and isinstance(err.value, TissueSimError)
+    assert (list(env.p_des), env.steps) == before[:2]
+    assert np.array_equal(env.data.qpos, before[2])
+    obs, reward, *_ = env.step(press)  # still a working episode
+    assert np.isfinite(obs).all() and math.isfinite(reward)
+    assert obs[0] > 0 and env.steps == before[1] + 1
+
+
+_PSM = []
+
+
+def _psm() -> PalpateEnv:
+    if not _PSM:  # one PSM scene for the parametrised cases (it takes 0.2 s to build)
+        _PSM.append(PalpateEnv(arm="psm", grid=8, time_budget=0.5, sensor=IDEAL_SENSOR))
+    return _PSM[0]
+
+
+def test_a_finite_action_beyond_the_space_is_clipped_to_it(small_env):
+    """Gymnasium's convention: 10 (or 1e30) moves as 1 does, -5 as -1."""
+    env = small_env
+    env.reset(seed=1)
+    big = np.array([10.0, 1e30, -5.0, 3.0, -3.0])
+    env.step(big)
+    after_big = list(env.p_des)
+    env.reset(seed=1)
+    env.step(np.clip(big, -1, 1))
+    assert env.p_des == after_big
+    assert env.estimate == (env.grid.size[0] / 2, -env.grid.size[1] / 2)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"grid": 0}, "grid"),  # was ZeroDivisionError
+        ({"grid": -3}, "grid"),
+        ({"grid": 2.5}, "grid"),
+        ({"grid": 257}, "grid"),
+        ({"grid": True}, "grid"),
+        ({"arm": "ur5"}, "arm"),
+        ({"control_period": 0}, "control_period"),
+        ({"control_period": 1.5}, "control_period"),
+        ({"time_budget": 0.0}, "time_budget"),
+        ({"time_budget": math.nan}, "time_budget"),
+        ({"time_budget": "30s"}, "time_budget"),
+        ({"indenter": "sphere"}, "indenter"),
+        ({"tissue": "pork"}, "tissue"),  # the library's LookupError, as a ValueError
+        ({"tissue": None}, "tissue"),
+        ({"tissue": "phase2-2"}, "tissue"),  # lumped, with no area: no specific values
+        ({"prior": {"extent": 0.004}}, "prior"),
+        ({"prior": InclusionPrior(extent=0.009)}, "prior"),  # off the 20 mm patch
+        ({"sensor": None}, "sensor"),
+        ({"max_depth": 0.0}, "max_depth"),  # was silently the default
+        ({"max_depth": -1e-3}, "max_depth"),
+        ({"max_depth": 0.03}, "max_depth"),
+        ({"max_depth": math.inf}, "max_depth"),
+        ({"safe_force": 0.0}, "safe_force"),
+        ({"safe_force": math.nan}, "safe_force"),
+        ({"force_limit": -0.5}, "force_limit"),
+        ({"w_force": -1.0}, "w_force"),
+        ({"render_mode": "human"}, "render_mode"),
+        ({"width": 0}, "width"),
+        ({"height": 64.0}, "height"),
+    ],
+)  # fmt: skip
+def test_a_bad_constructor_argument_is_one_value_error_naming_it(kwargs, field):
+    with pytest.raises(ParameterError) as err:
+        PalpateEnv(**kwargs)
+    assert isinstance(err.value, ValueError) and err.value.field == field
+    text = str(err.value)
+    assert text.startswith(f"parameter {field!r}: ") and "\n" not in text
+    value = next(iter(kwargs.values()))
+    if isinstance(value, int | float | str | None):
+        assert repr(value) in text or value in text  # it says what it got
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"extent": -1e-3}, "prior.extent"),
+        ({"radius": (2e-3, 1e-3)}, "prior.radius"),
+        ({"radius": (0.0, 1e-3)}, "prior.radius"),
+        ({"ratio": (3.0, math.inf)}, "prior.ratio"),
+        ({"depth": (-1e-3, 0.0)}, "prior.depth"),
+        ({"transition": math.nan}, "prior.transition"),
+    ],
+)
+def test_a_bad_inclusion_prior_is_refused_when_made(kwargs, field):
+    with pytest.raises(ParameterError) as err:
+        InclusionPrior(**kwargs)
+    assert err.value.field == field
+
+
+# ------------------------------------------------------------------ render
+RENDER = textwrap.dedent("""
+    import json, sys
+    import gymnasium, numpy as np
+    from gymnasium.utils.env_checker import check_env
+    import tissuesim.envs
+    env = gymnasium.make("tissuesim/Palpate-v0", render_mode="rgb_array", width=96,
+                         height=64, time_budget=0.5, grid=8, arm=sys.argv[1])
+    env.reset(seed=0)
+    try:
+        first = env.render()
+    except gymnasium.error.DependencyNotInstalled as exc:
+        print(json.dumps({"skip": str(exc)}))
+        sys.exit(0)
+    again = env.render()
+    for _ in range(300):  # 6 mm across the patch
+        env.step(np.array([0, 1, 0, 0, 0], dtype=np.float32))
+    moved = env.render()
+    check_env(env.unwrapped)  # its render check included
+    print(json.dumps({"shape": first.shape, "dtype": str(first.dtype),
+                      "same": bool(np.array_equal(first, again)),
+                      "changed": float(np.mean(first != moved)),
+                      "fps": env.unwrapped.metadata["render_fps"],
+                      "spread": float(first.std())}))
+""")
+
+
+@pytest.mark.parametrize("arm", ["mocap", "psm"])
+def test_rgb_array_renders_the_scene_offscreen(arm):
+    """In a fresh process with ``MUJOCO_GL=egl``, else ``osmesa`` (MuJoCo picks its GL
+    backend at import, so this process, which imported it long ago, cannot switch): an
+    image of the size asked, the same for the same state, another once the tool has moved;
+    Gymnasium's checker renders too. Skipped, with MuJoCo's reason, where no OpenGL
+    context can be made."""
+    reasons = []
+    for gl in ("egl", "osmesa"):  # whichever this machine has (libEGL, libosmesa6)
+        env = {**os.environ, "MUJOCO_GL": gl}
+        run = subprocess.run([sys.executable, "-c", RENDER, arm], env=env,
+                             capture_output=True, text=True, timeout=300)  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        out = json.loads(run.stdout.strip().splitlines()[-1])
+        if "skip" not in out:
+            break
+        reasons.append(out["skip"])
+    else:
+        pytest.skip(" / ".join(reasons))
+    assert out["shape"] == [64, 96, 3] and out["dtype"] == "uint8"
+    assert out["same"] and out["changed"] > 0.002 and out["spread"] > 5  # not a blank frame
+    assert out["fps"] == pytest.approx(1000.0)  # a frame per 1 ms control step
+
+
+def test_render_without_an_opengl_context_says_how_to_get_one(monkeypatch):
+    def no_context(*args, **kwargs):
+        raise mujoco.FatalError("an OpenGL platform library has not been loaded")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    env = PalpateEnv(grid=4, time_budget=0.1, render_mode="rgb_array")
+    env.reset(seed=0)
+    with pytest.raises(gymnasium.error.DependencyNotInstalled, match="MUJOCO_GL=egl"):
+        env.render()
+    with pytest.warns(UserWarning, match='render_mode="rgb_array"'):
+        assert PalpateEnv(grid=4, time_budget=0.1).render() is None  # no render mode
 
 
 # ------------------------------------------------------------------ dm_env

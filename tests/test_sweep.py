@@ -18,7 +18,8 @@ import pytest
 import tissuesim
 from tissuesim import io
 from tissuesim.cli import main
-from tissuesim.sweep import LocalEngine, RunResult, SweepFolder, Task, run_sweep, table
+from tissuesim.sweep import LocalEngine, Outcome, RunResult, SweepFolder, Task, run_sweep, table
+from tissuesim.sweep.store import is_temporary
 
 SIMULATE = """
 command = "simulate"
@@ -151,6 +152,7 @@ def test_a_killed_sweep_restarted_runs_only_the_missing_rows(tmp_path):
             if p.parent.name in done} == done  # fmt: skip
     rows = rows_of(tmp_path)
     assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
+    assert [p.name for p in out.rglob(".*")] == []  # whatever the kill left, none stays
 
 
 def test_sigterm_stops_the_sweep_and_its_workers_and_keeps_the_finished_rows(tmp_path, capsys):
@@ -178,6 +180,127 @@ def test_sigterm_stops_the_sweep_and_its_workers_and_keeps_the_finished_rows(tmp
     assert 1 <= len(kept) < 6
     assert not (out / "table.parquet").exists()  # a stopped sweep writes no output...
     assert [p.name for p in (out / "runs").rglob(".*")] == []  # ...and no half-written file
+
+
+# ------------------------------------------------------------ column types
+def _outcome(status: str, outputs: dict, error: str | None = None) -> Outcome:
+    return Outcome(status, error, outputs, {}, 0.5, "host", {"python": "3", "numpy": "2"})
+
+
+SCHEMA_TASKS = [Task("m:f", {"n": n, "rate": f"{n}mm/s", "flag": n % 2 == 0,
+                             "points": n if n < 3 else "3x4",
+                             **({"indenter-size": "3mm"} if n == 3 else {})}, 7, n, "/")
+                for n in range(4)]  # fmt: skip
+"""Inputs as a spec gives them: numbers, text, flags, a mixture, one set by a case only."""
+
+
+def test_the_table_s_column_types_are_fixed_by_the_spec_not_by_the_outcomes():
+    """Before, ``error`` was bool when no run failed and string when one did, and a column
+    of whole numbers int64 or float64 by the values: two tables did not concatenate. Now
+    the head and machine columns have fixed types, ``in.*`` the spec's (even in a table of
+    a few finished rows) and numbers are float64."""
+    import pyarrow as pa
+
+    inputs = [t.inputs for t in SCHEMA_TASKS]
+    ok = [table.row(t, _outcome("ok", {"peak_N": t.index, "note": "x"})) for t in SCHEMA_TASKS]
+    failed = [table.row(t, _outcome("failed", {}, "unknown tissue")) for t in SCHEMA_TASKS]
+    mixed = [ok[0], failed[1], {**ok[2], "out.peak_N": 2.5}]
+    tables = {"ok": table.build(ok, inputs), "failed": table.build(failed, inputs),
+              "mixed": table.build(mixed, inputs), "one": table.build(ok[:1], inputs)}  # fmt: skip
+    fixed = {"task_id": pa.string(), "index": pa.int64(), "status": pa.string(),
+             "error": pa.string(), "seed": pa.int64(), "in.n": pa.float64(),
+             "in.rate": pa.string(), "in.flag": pa.bool_(), "wall_time_s": pa.float64(),
+             "host": pa.string(), "version.numpy": pa.string(), "in.points": pa.string(),
+             "in.indenter-size": pa.string()}  # fmt: skip
+    for name, t in tables.items():
+        assert {n: t.schema.field(n).type for n in fixed} == fixed, name
+    assert tables["ok"]["error"].null_count == 4  # null when ok
+    assert tables["failed"]["error"].to_pylist() == ["unknown tissue"] * 4
+    for name in ("ok", "mixed", "one"):  # whole numbers or not, one type
+        assert tables[name].schema.field("out.peak_N").type == pa.float64()
+    assert tables["mixed"]["out.peak_N"].to_pylist() == [0.0, None, 2.5]
+    assert tables["ok"].schema.equals(tables["one"].schema)  # a table of one finished row
+    assert tables["one"]["in.points"].to_pylist() == ["0"]  # JSON text, as in the full table
+    joined = pa.concat_tables([tables["ok"], tables["one"]])  # same schema: no promotion
+    assert joined.num_rows == 5
+    everything = pa.concat_tables(list(tables.values()), promote_options="default")
+    assert everything.num_rows == 4 + 4 + 3 + 1  # the failed table has no out.* columns
+
+
+def test_a_real_sweep_table_types_its_columns_the_same_with_or_without_failures(liver):
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(liver[0] / "out" / "table.parquet")
+    assert str(schema.field("error").type) == "string"
+    assert str(schema.field("out.peak_force_N").type) == "double"
+    assert str(schema.field("out.samples").type) == "double"  # a count in the JSON summary
+    assert str(schema.field("in.rate").type) == "string"
+
+
+def test_every_table_a_running_sweep_writes_has_the_final_schema(tmp_path, monkeypatch):
+    """The table is refreshed while the sweep runs (here after every row): from its first
+    row on, the spec's inputs fix its in.* columns, and a failure changes no type."""
+    from tissuesim.sweep import run as sweep_run
+
+    monkeypatch.setattr(sweep_run, "TABLE_EVERY_S", 0.0)
+    schemas = []
+    real = table.write
+
+    def write(path, rows, metadata, inputs=None):
+        real(path, rows, metadata, inputs)
+        schemas.append(table.build(rows, inputs).schema.remove_metadata())
+
+    monkeypatch.setattr(table, "write", write)
+    tasks = [Task(f"{__name__}:answer", {"n": n, "tag": "x" if n == 4 else n}, 0, i,
+                  str(tmp_path)) for i, n in enumerate((0, 4, 3))]  # fmt: skip
+    run_sweep(tasks, LocalEngine(1), SweepFolder(tmp_path / "out"), "", {})
+    assert len(schemas) == 4  # after each of the 3 rows, and at the end
+    ins = [{f.name: str(f.type) for f in s if f.name.startswith(("in.", "error"))}
+           for s in schemas]  # fmt: skip
+    assert all(i == {"error": "string", "in.n": "double", "in.tag": "string"} for i in ins)
+
+
+# ---------------------------------------------------------- stale temporaries
+def test_a_resumed_sweep_removes_the_temporaries_a_killed_one_left(tmp_path):
+    """A temporary of every kind a kill -9 can leave mid-write (a run's file, its row, the
+    table), made by the writer the sweep uses and then forgotten, as a killed process
+    forgets it: the next sweep removes them and keeps everything else."""
+    tasks = [Task(f"{__name__}:answer", {"n": n}, 0, n, str(tmp_path)) for n in (0, 1)]
+    folder = SweepFolder(tmp_path / "out")
+    run_sweep(tasks[:1], LocalEngine(1), folder, "", {})
+    run = folder.runs / tasks[0].id
+    left = []
+    for dest in (run / "row.json", run / "square.txt", folder.table, folder.runs / "x" / "y.csv"):
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = io.Transaction().reserve(dest)
+        io._TEMPORARIES.discard(tmp)  # forgotten: nobody will clean it up in this process
+        tmp.write_text("half")
+        left.append(tmp)
+    assert all(is_temporary(p) for p in left)
+    mine = [run / ".notes", run / ".row.json.bak", tmp_path / "out" / "keep.txt"]
+    for p in mine:
+        p.write_text("the user's")
+    summary = run_sweep(tasks, LocalEngine(1), folder, "", {})
+    assert summary.skipped == 1 and summary.ran == 1
+    assert not any(p.exists() for p in left)
+    assert all(p.read_text() == "the user's" for p in mine)
+    assert sorted(p.name for p in (tmp_path / "out").rglob(".*")) == [".notes", ".row.json.bak"]
+
+
+def test_a_second_sweep_in_a_running_sweep_s_folder_is_refused(tmp_path, capsys):
+    """One sweep per folder (a lock on it): the second is one error line and exit 2, and
+    the first's temporaries, which are not stale, stay."""
+    folder = SweepFolder(tmp_path / "out")
+    with folder.lock():
+        live = io.Transaction().reserve(tmp_path / "out" / "table.parquet")
+        io._TEMPORARIES.discard(live)  # the other sweep's: this process does not own it
+        code, _ = sweep(tmp_path, SIMULATE)
+        assert live.exists()
+    err = capsys.readouterr().err
+    assert code == 2 and err == (
+        f"tissuesim sweep: error: {tmp_path / 'out'}: another sweep is running in this folder\n"
+    )
+    assert not folder.runs.exists()  # nothing ran
 
 
 # ------------------------------------------------------ programmatic sweeps

@@ -1,13 +1,16 @@
 """Sweep specs: the design (grid, cases, seeded draws), task ids and seeds, and the command
 lines built from a command's own parser. Nothing runs here."""
 
+import contextlib
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tissuesim.sweep import Design, SpecError, load
+from tissuesim.cli import build_parser, main
+from tissuesim.sweep import Design, SpecError, cli_task, load
 from tissuesim.sweep.design import parse_random
 from tissuesim.sweep.task import Task, derive_seed
 
@@ -113,20 +116,20 @@ outputs = ["csv", "plot"]
 [options]
 model = "kelvin"
 param = ["k0=1N/m", "k1=1N/m", "b1=1Ns/m"]
-hold = 2.5
+hold = "2.5s"
 [grid]
 rate = ["1mm/s"]
 """)  # fmt: skip
     (t,) = s.tasks
     assert t.payload["argv"] == ["simulate", "--model", "kelvin", "--param", "k0=1N/m",
                                  "--param", "k1=1N/m", "--param", "b1=1Ns/m", "--hold",
-                                 "2.5", "--rate", "1mm/s"]  # fmt: skip
+                                 "2.5s", "--rate", "1mm/s"]  # fmt: skip
     out = t.payload["out"]
     assert out[:2] == ["--out", "{folder}/simulate.csv"] and "--json" in out
     assert out[out.index("--plot") + 1] == "{folder}/simulate.png"
     assert t.cwd == str(tmp_path.resolve())  # relative paths are the spec's
     assert t.inputs == {"command": "simulate", "model": "kelvin",
-                        "param": ["k0=1N/m", "k1=1N/m", "b1=1Ns/m"], "hold": 2.5,
+                        "param": ["k0=1N/m", "k1=1N/m", "b1=1Ns/m"], "hold": "2.5s",
                         "rate": "1mm/s"}  # fmt: skip
 
 
@@ -178,6 +181,138 @@ def test_a_malformed_spec_is_one_clear_error(tmp_path, text, message):
     with pytest.raises(SpecError, match=message.replace("[", r"\[")) as err:
         spec(tmp_path, text)
     assert "\n" not in str(err.value) and str(err.value).startswith(str(tmp_path))
+
+
+# ------------------------------------------------- values read before any run
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        # the issue's case: bare numbers, once rows failed with exit 0
+        ('command = "simulate"\n[grid]\ndepth = [2, 3]',
+         "option 'depth' = 2: --depth: '2' has no unit; write e.g. 2m"),
+        ('command = "simulate"\n[grid]\ndepth = ["3mm", "2"]', "option 'depth' = '2': "),
+        ('command = "simulate"\n[options]\nhold = 2.5', "option 'hold' = 2.5: --hold: '2.5' has"),
+        ('command = "palpate"\n[[case]]\nrate = "fast"', "cannot read 'fast' as a number"),
+        ('command = "simulate"\n[grid]\ndepth = ["4mmm"]', "unit 'mmm' is not a length unit"),
+        ('command = "simulate"\n[grid]\ndepth = ["4s"]', "unit 's' is not a length unit"),
+        ('command = "palpate"\n[options]\nlateral = "20N"', "unit 'N' is not a stiffness unit"),
+        ('command = "simulate"\n[random]\nsamples = 3\ndepth = { low = 1, high = 3 }',
+         "option 'depth' = 2.27392: "),  # a range without its unit draws bare numbers
+        ('command = "simulate"\n[random]\nsamples = 40\nhold = { choices = ["1s", "2"] }',
+         "option 'hold' = '2'"),  # found in every draw, not only the first
+        ('command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["k0=1N/m", "k1=1"]',
+         "option 'param' = 'k1=1': --param k1: '1' has no unit"),
+        ('command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["k0"]', "NAME=VALUE"),
+        ('command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["q=1N/m"]',
+         "unknown quantity"),
+        ('command = "teleop"\n[grid]\ntarget = ["2mm", "3N", "4s"]',
+         "cannot read '4s' as a length or force"),
+        ('command = "scan"\n[grid]\ntarget-force = ["4mN", "4mm"]', "not a force unit"),
+    ],
+)  # fmt: skip
+def test_a_value_the_command_cannot_read_is_one_spec_error(tmp_path, text, message):
+    """Every value of every factor is read up front with the units parser the command runs,
+    so a malformed one is the spec's error, not a failed row per run."""
+    with pytest.raises(SpecError) as err:
+        spec(tmp_path, text)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_values_the_commands_read_pass_as_they_are(tmp_path):
+    s = spec(tmp_path, """
+command = "teleop"
+[options]
+delay = "20ms"
+[grid]
+target = ["2mm", "5N"]
+hold = ["1s", "1.5s"]
+[random]
+samples = 2
+speed = { low = "60mm/s", high = "120mm/s" }
+""")  # fmt: skip
+    assert len(s.tasks) == 8
+    assert s.tasks[1].payload["argv"][:5] == ["teleop", "--delay", "20ms", "--target", "2mm"]
+
+
+def test_a_bare_number_in_a_spec_exits_2_before_any_run(tmp_path, capsys):
+    """The command line: one error line, exit 2, no folder, nothing run."""
+    path = tmp_path / "s.toml"
+    path.write_text('command = "simulate"\n[grid]\ndepth = [2, 3]\n')
+    code = main(["sweep", str(path), "--out-dir", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith(f"tissuesim sweep: error: {path}: option 'depth' = 2: ")
+    assert not (tmp_path / "out").exists()
+
+
+SWEEPABLE = ("palpate", "scan", "simulate", "fit", "control", "teleop", "tissues")
+CURVE = str(ROOT / "tests" / "data" / "ecoflex-compression-ramp" / "EF30_0T_A1.csv")
+CONTEXT = {("fit", "area"): ["--curve", CURVE], ("fit", "height"): ["--curve", CURVE],
+           ("scan", "max-depth"): ["--target-force", "4mN"],
+           ("scan", "speed"): ["--mode", "sliding"]}  # fmt: skip
+"""Options a command reads only beside another one."""
+
+
+def _text_options(command: str) -> dict:
+    parser = cli_task.command_parser(build_parser(), command)
+    return {name: a for name, a in cli_task._options(parser).items()
+            if a.nargs != 0 and a.type is None and not a.choices}  # fmt: skip
+
+
+def test_every_text_option_of_every_sweepable_command_is_classified():
+    """A new text option must say whether the sweep reads it as a quantity (and in which
+    dimension), or leaves it to the command: otherwise a bare number for it would again
+    become a failed row per run."""
+    for command in SWEEPABLE:
+        for name in _text_options(command):
+            known = any(name in group for group in (cli_task.QUANTITIES, cli_task.NOT_QUANTITIES,
+                                                    cli_task.QUANTITY_LISTS))  # fmt: skip
+            assert known or name in cli_task.OWNED or name == "param", (
+                f"{command} --{name}: add it to cli_task.QUANTITIES or NOT_QUANTITIES"
+            )
+
+
+def test_the_sweep_reads_each_quantity_as_its_command_does():
+    """For every quantity option of every command, a bare number and an unknown unit: the
+    sweep's message is the command's own line (the command, run with that value, stops at
+    once with it), so the table of dimensions cannot drift from the commands."""
+    seen = set()
+    for command in SWEEPABLE:
+        options = _text_options(command)
+        for name in (n for n in cli_task.QUANTITIES if n in options):
+            for value in ("2", "2furlong"):
+                argv = [command, f"--{name}", value, *CONTEXT.get((command, name), [])]
+                err = io.StringIO()
+                with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                    code = main([*argv, "--json"])
+                said = err.getvalue().strip().split(": error: ", 1)[-1]
+                if "--watchdog is read only with --operator udp" in said:
+                    continue  # the UDP bridge: not started for a test
+                with pytest.raises(SpecError) as ours:
+                    cli_task.check_value(name, value)
+                assert (
+                    code == 2
+                    and said.startswith(f"--{name}: '{value}'")
+                    or (f"--{name}: unit 'furlong'" in said)
+                ), said
+                if len(cli_task.QUANTITIES[name]) == 1 or value == "2":
+                    assert str(ours.value) == said
+                seen.add(name)
+    assert seen == set(cli_task.QUANTITIES) - {"patch", "watchdog"}  # patch: scene only
+    for command in SWEEPABLE:  # lists: X,Y
+        options = _text_options(command)
+        for name in (n for n in cli_task.QUANTITY_LISTS if n in options):
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                code = main([command, f"--{name}", "2mm,2", "--json"])
+            said = err.getvalue().strip().split(": error: ", 1)[-1]
+            with pytest.raises(SpecError) as ours:
+                cli_task.check_value(name, "2mm,2")
+            assert code == 2 and str(ours.value) == said
+            with pytest.raises(SpecError, match="takes 2 values"):
+                cli_task.check_value(name, "2mm")
+            seen.add(name)
+    assert seen >= set(cli_task.QUANTITY_LISTS)
 
 
 # ---------------------------------------------------------------- examples

@@ -16,11 +16,17 @@ docs/inclusions.md.
 
 import gymnasium
 
-from tissuesim.envs.palpate import ACTION_NAMES, OBS_NAMES, InclusionPrior, PalpateEnv
+from tissuesim.envs.palpate import (
+    ACTION_NAMES,
+    OBS_NAMES,
+    ActionError,
+    InclusionPrior,
+    PalpateEnv,
+)
 
 ENV_ID = "tissuesim/Palpate-v0"
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="tissuesim.envs.palpate:PalpateEnv")
 
-__all__ = ["ACTION_NAMES", "ENV_ID", "OBS_NAMES", "InclusionPrior", "PalpateEnv"]
+__all__ = ["ACTION_NAMES", "ENV_ID", "OBS_NAMES", "ActionError", "InclusionPrior", "PalpateEnv"]

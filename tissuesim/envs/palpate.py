@@ -21,6 +21,13 @@ shaft, the second the shaft x the first), and the current estimate of the
 inclusion's centre (x, y as fractions of the patch's half-sides). The tip
 stays within the workspace (the patch, 5 mm above the surface to
 :attr:`PalpateEnv.max_depth` deep); the PSM's joints stay within their limits.
+A finite action outside [-1, 1] is clipped to the action space (Gymnasium's
+convention); a non-finite one, or one that is not 5 values, raises
+:class:`ActionError` (a ``ValueError``) naming the values or the shape, before
+anything moves: a NaN would otherwise stay in the tip's position for the rest
+of the episode. Bad constructor arguments raise
+:class:`~tissuesim.errors.ParameterError` (also a ``ValueError``) naming the
+argument.
 
 Reward: every control step ``-w_force * max(0, F - safe_force) / safe_force *
 dt`` (pressing harder than needed risks the tissue; the integral of the excess
@@ -40,9 +47,15 @@ physics step is MuJoCo's kinematics and the tissue's step. The PSM steps
 MuJoCo in two halves (``mj_step1``, the tissue, ``mj_step2``: no passive
 callback, so several environments live in one process) with the joint
 servos of :class:`~tissuesim.drivers.servo.ArmServo`.
+
+``render_mode="rgb_array"``: :meth:`PalpateEnv.render` returns the scene as an
+RGB image (MuJoCo's offscreen renderer; without a display it needs
+``MUJOCO_GL=egl`` or ``osmesa`` set before ``mujoco`` is imported:
+docs/envs.md).
 """
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -51,11 +64,11 @@ import numpy as np
 import pinocchio as pin
 
 from tissuesim import library, scene
-from tissuesim.errors import ParameterError
+from tissuesim.errors import LibraryError, ParameterError, TissueSimError
 from tissuesim.indenters import Indenter
 from tissuesim.scan.sensor import OPTOFORCE_CAPACITY, THESIS_SENSOR, ForceSensorModel
 from tissuesim.session import SOLVER
-from tissuesim.tissue import GridSpec
+from tissuesim.tissue import PATCH_SIDE, GridSpec
 from tissuesim.tissue.maps import Disc, TissueMap
 
 MAX_ALONG = 750e-3 / 60
@@ -68,6 +81,12 @@ a plausible tool speed)."""
 
 CEILING = 0.005
 """[m] highest the tip may go above the surface (where an episode starts)."""
+
+ARMS = ("mocap", "psm")
+MAX_GRID = 256
+"""Nodes per side at most (as ``tissuesim palpate --grid``)."""
+MAX_DEPTH = 0.02
+"""[m] deepest ``max_depth``: the tissue's thickness (as ``tissuesim palpate``)."""
 
 OBS_NAMES = ("tip_x_m", "tip_y_m", "tip_z_m", "shaft_x", "shaft_y", "shaft_z", "force_x_N",
              "force_y_N", "force_z_N", "time_s")  # fmt: skip
@@ -95,6 +114,22 @@ class InclusionPrior:
     depth: tuple[float, float] = (0.0, 0.0)
     transition: float = 0.0005
 
+    def __post_init__(self) -> None:
+        if not (_finite(self.extent) and self.extent >= 0):
+            raise ParameterError("prior.extent", f"must be finite and >= 0 m, got {self.extent!r}")
+        for name, low in (("radius", 0.0), ("ratio", 0.0), ("depth", None)):
+            pair = getattr(self, name)
+            ok = isinstance(pair, tuple) and len(pair) == 2 and all(_finite(v) for v in pair)
+            if not (ok and pair[0] <= pair[1] and (pair[0] > low if low is not None
+                                                   else pair[0] >= 0)):  # fmt: skip
+                bound = "0 <= low" if low is None else "0 < low"
+                raise ParameterError(f"prior.{name}", f"must be finite (low, high) with "
+                                     f"{bound} <= high, got {pair!r}")  # fmt: skip
+        if not (_finite(self.transition) and self.transition >= 0):
+            raise ParameterError(
+                "prior.transition", f"must be finite and >= 0 m, got {self.transition!r}"
+            )
+
     def draw(self, rng: np.random.Generator) -> Disc:
         centre = rng.uniform(-self.extent, self.extent, 2)
         ratio = math.exp(rng.uniform(math.log(self.ratio[0]), math.log(self.ratio[1])))
@@ -121,9 +156,14 @@ class PalpateEnv(gym.Env):
         safe_force, force_limit: [N] where the force penalty starts, and where the
             episode ends with a penalty (default 20 mN, 0.5 N).
         w_force: weight of the force penalty [1/s].
+        render_mode: None or ``"rgb_array"`` (:meth:`render`).
+        width, height: the rendered image's size [px].
+
+    Raises:
+        ParameterError: a bad argument (a ``ValueError``; the message names it).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1000}
 
     def __init__(self, grid: int = 32, arm: str = "mocap", control_period: int = 1,
                  time_budget: float = 30.0, indenter: Indenter | None = None,
@@ -131,24 +171,30 @@ class PalpateEnv(gym.Env):
                  prior: InclusionPrior | None = None,
                  sensor: ForceSensorModel = THESIS_SENSOR, max_depth: float | None = None,
                  safe_force: float = 0.02, force_limit: float = 0.5, w_force: float = 1.0,
-                 render_mode: str | None = None):  # fmt: skip
-        if arm not in ("mocap", "psm"):
-            raise ParameterError("arm", f"must be 'mocap' or 'psm', got {arm!r}")
-        if not (isinstance(control_period, int) and control_period >= 1):
-            raise ParameterError("control_period", f"must be an integer >= 1, got {control_period}")
-        if not time_budget > 0:
-            raise ParameterError("time_budget", f"must be > 0 s, got {time_budget}")
-        if render_mode is not None:
-            raise ParameterError("render_mode", "this environment does not render")
+                 render_mode: str | None = None, width: int = 480,
+                 height: int = 480):  # fmt: skip
+        _check_arguments(locals())
+        self.render_mode, self.width, self.height = render_mode, width, height
         self.indenter = indenter or Indenter("sphere", 0.003)
-        self.max_depth = max_depth or (self.indenter.size if self.indenter.kind == "sphere"
-                                       else 0.004)  # fmt: skip
-        self.base = library.get(tissue).specific_params()
+        if max_depth is None:
+            max_depth = self.indenter.size if self.indenter.kind == "sphere" else 0.004
+        self.max_depth = float(max_depth)
+        try:
+            self.base = library.get(tissue).specific_params()
+        except LibraryError as exc:  # a LookupError: Gymnasium users expect a ValueError
+            raise ParameterError("tissue", str(exc)) from None
+        self.tissue_name = tissue
         self.prior = prior or InclusionPrior()
         self.sensor = sensor
-        self.control_period, self.time_budget = control_period, float(time_budget)
-        self.safe_force, self.force_limit, self.w_force = safe_force, force_limit, w_force
-        self.grid = GridSpec(grid, grid, 0.02 / grid)
+        self.control_period, self.time_budget = int(control_period), float(time_budget)
+        self.safe_force, self.force_limit = float(safe_force), float(force_limit)
+        self.w_force = float(w_force)
+        self.grid = GridSpec(grid, grid, PATCH_SIDE / grid)
+        if self.prior.extent + self.prior.radius[1] > PATCH_SIDE / 2:
+            raise ParameterError(
+                "prior", f"an inclusion (extent {self.prior.extent} m + radius "
+                f"{self.prior.radius[1]} m) must fit on the {PATCH_SIDE} m patch"
+            )  # fmt: skip
         spec = scene.SceneSpec(arm=arm, indenter=self.indenter, grid=self.grid,
                                clearance=CEILING)  # fmt: skip
         self.scene = scene.build(spec)
@@ -185,6 +231,9 @@ class PalpateEnv(gym.Env):
         self._obs = np.zeros(10, dtype=np.float32)
         self.inclusion: Disc | None = None
         self.tissue = None
+        self._renderer: mujoco.Renderer | None = None
+        # a render frame per control step
+        self.metadata = {**self.metadata, "render_fps": 1.0 / (self.control_period * self.dt)}
 
     @property
     def workspace(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -196,7 +245,7 @@ class PalpateEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.inclusion = self.prior.draw(self.np_random)
-        tissue_map = TissueMap(self.base, (self.inclusion,), "beef-liver-nonlinear-specific")
+        tissue_map = TissueMap(self.base, (self.inclusion,), self.tissue_name)
         m, d = self.model, self.data
         self.scene.reset_home(m, d)
         self.tissue = self.scene.tissue(m, tissue_map.network(self.grid))
@@ -221,9 +270,19 @@ class PalpateEnv(gym.Env):
         return self._observe(), self._info()
 
     def step(self, action):
+        """One control step: ``action`` (5 values, :data:`ACTION_NAMES`) held for
+        ``control_period`` physics steps.
+
+        A finite action outside [-1, 1] is clipped to the action space (Gymnasium's
+        convention: a policy's Gaussian sample may overshoot). A non-finite action, or one
+        of another shape, is a bug of the caller: :class:`ActionError` (a ``ValueError``)
+        naming it, and the environment is left as it was.
+        """
+        if self.tissue is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
         # the hot path runs on Python floats: numpy's per-call overhead on 3-vectors (clip,
         # cross) cost more than the tissue itself
-        a = [min(max(float(x), -1.0), 1.0) for x in action]
+        a = [min(max(x, -1.0), 1.0) for x in _checked_action(action)]
         u = self._shaft()
         e1, e2 = _across(u)
         v = [MAX_ALONG * a[0] * u[i] + MAX_ACROSS * (a[1] * e1[i] + a[2] * e2[i])
@@ -257,6 +316,34 @@ class PalpateEnv(gym.Env):
             e = info["localisation_error_m"]
             reward += math.exp(-((e / self.inclusion.radius) ** 2))
         return self._observe(), float(reward), terminated, False, info
+
+    # -------------------------------------------------------------- render
+    def render(self) -> np.ndarray | None:
+        """The scene (``render_mode="rgb_array"``) as an RGB image, ``height`` x ``width``
+        x 3, ``uint8``: a camera 60 mm from the patch centre, looking down at 35 deg.
+
+        MuJoCo renders offscreen through an OpenGL context: on a machine without a display
+        set ``MUJOCO_GL=egl`` (or ``osmesa``) before ``mujoco`` is first imported; where no
+        context can be made this raises Gymnasium's ``DependencyNotInstalled`` saying so.
+        """
+        if self.render_mode is None:
+            gym.logger.warn('render() without a render mode: make the environment with '
+                            'render_mode="rgb_array"')  # fmt: skip
+            return None
+        if self._renderer is None:
+            self._renderer = _renderer(self.model, self.height, self.width)
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            cam.lookat[:] = self._center
+            cam.distance, cam.azimuth, cam.elevation = 0.06, 135.0, -35.0
+            self._camera = cam
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # ------------------------------------------------------------- physics
     def _tissue_step(self) -> None:
@@ -334,3 +421,82 @@ def _across(u) -> tuple[tuple, tuple]:
     n = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
     e = (e[0] / n, e[1] / n, e[2] / n)
     return e, (uy * e[2] - uz * e[1], uz * e[0] - ux * e[2], ux * e[1] - uy * e[0])
+
+
+class ActionError(TissueSimError, ValueError):
+    """An action that is not 5 finite numbers (a ``ValueError``, as Gymnasium users expect)."""
+
+
+def _checked_action(action) -> list[float]:
+    """``action`` as 5 Python floats, or an :class:`ActionError` naming what is wrong."""
+    try:
+        a = np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        raise ActionError(f"action: expected 5 numbers {ACTION_NAMES}, got {action!r}") from None
+    if a.shape != (5,):
+        raise ActionError(
+            f"action: expected shape (5,) {ACTION_NAMES}, got shape {a.shape}"
+        )  # fmt: skip
+    if not np.isfinite(a).all():
+        bad = ", ".join(f"{n}={v}" for n, v in zip(ACTION_NAMES, a, strict=True)
+                        if not math.isfinite(v))  # fmt: skip
+        raise ActionError(f"action: values must be finite, got {bad}")
+    return a.tolist()
+
+
+def _finite(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _whole(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _check_arguments(a: dict) -> None:
+    """Every constructor argument of :class:`PalpateEnv`, or one :class:`ParameterError`
+    (a ``ValueError``) naming the first bad one."""
+    checks = (
+        ("grid", _whole(a["grid"]) and 1 <= a["grid"] <= MAX_GRID,
+         f"an integer from 1 to {MAX_GRID} (nodes per side of the patch)"),
+        ("arm", a["arm"] in ARMS, f"one of {ARMS}"),
+        ("control_period", _whole(a["control_period"]) and a["control_period"] >= 1,
+         "an integer >= 1 (physics steps per environment step)"),
+        ("time_budget", _finite(a["time_budget"]) and a["time_budget"] > 0, "finite and > 0 s"),
+        ("indenter", a["indenter"] is None or isinstance(a["indenter"], Indenter),
+         "an Indenter or None"),
+        ("tissue", isinstance(a["tissue"], str), "a tissue library name"),
+        ("prior", a["prior"] is None or isinstance(a["prior"], InclusionPrior),
+         "an InclusionPrior or None"),
+        ("sensor", isinstance(a["sensor"], ForceSensorModel), "a ForceSensorModel"),
+        ("max_depth", a["max_depth"] is None
+         or (_finite(a["max_depth"]) and 0 < a["max_depth"] <= MAX_DEPTH),
+         f"None or finite in (0, {MAX_DEPTH}] m (the tissue's thickness)"),
+        ("safe_force", _finite(a["safe_force"]) and a["safe_force"] > 0, "finite and > 0 N"),
+        ("force_limit", _finite(a["force_limit"]) and a["force_limit"] > 0, "finite and > 0 N"),
+        ("w_force", _finite(a["w_force"]) and a["w_force"] >= 0, "finite and >= 0 [1/s]"),
+        ("render_mode", a["render_mode"] in (None, *PalpateEnv.metadata["render_modes"]),
+         f"None or one of {PalpateEnv.metadata['render_modes']}"),
+        ("width", _whole(a["width"]) and 1 <= a["width"] <= 4096, "an integer in 1..4096 [px]"),
+        ("height", _whole(a["height"]) and 1 <= a["height"] <= 4096,
+         "an integer in 1..4096 [px]"),
+    )  # fmt: skip
+    for name, ok, what in checks:
+        if not ok:
+            raise ParameterError(name, f"must be {what}, got {a[name]!r}")
+
+
+def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """MuJoCo's offscreen renderer, or Gymnasium's ``DependencyNotInstalled`` saying why
+    there is none (no OpenGL context: no display, and ``MUJOCO_GL`` not egl or osmesa)."""
+    import os
+
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as exc:  # noqa: BLE001 - FatalError, ImportError, OSError by backend
+        gl = os.environ.get("MUJOCO_GL", "")
+        raise gym.error.DependencyNotInstalled(
+            f"rgb_array rendering needs an OpenGL context, and MuJoCo could not make one "
+            f"(MUJOCO_GL={gl!r}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__});"
+            " without a display set MUJOCO_GL=egl (libEGL) or osmesa (libosmesa6) before "
+            "mujoco is imported"
+        ) from None

@@ -13,7 +13,9 @@ import json
 import os
 from pathlib import Path
 
+from tissuesim.errors import TissueSimError
 from tissuesim.sweep.task import RunResult, SpecError, Task
+from tissuesim.units import parameter_dimension, parse_quantity
 
 RUNNER = "tissuesim.sweep.cli_task:run"
 
@@ -25,6 +27,65 @@ KEEP = ("csv", "plot", "rerun")
 
 FOLDER = "{folder}"
 """Placeholder of the run's folder in the output options, filled in by the worker."""
+
+QUANTITIES: dict[str, tuple[str, ...]] = {
+    "area": ("area",), "cell": ("length",), "delay": ("time",), "depth": ("length",),
+    "dt": ("time",), "duration": ("time",), "height": ("length",), "hold": ("time",),
+    "indenter-size": ("length",), "jitter": ("time",), "lateral": ("stiffness",),
+    "max-depth": ("length",), "patch": ("length",), "rate": ("rate",),
+    "spacing": ("length",), "speed": ("rate",), "target": ("length", "force"),
+    "target-force": ("force",), "thickness": ("length",), "watchdog": ("time",),
+}  # fmt: skip
+"""Text options that are quantities, by name (the same in every command), and the
+dimensions :func:`tissuesim.units.parse_quantity` reads them in: the commands parse these
+only when they run, so the sweep reads every value of a spec with the same parser first,
+and a bare number (``depth = [2, 3]``) or an unknown unit is one error line, not a sweep of
+failed rows. ``param`` (``NAME=VALUE``) is read as ``tissuesim simulate`` reads it."""
+
+QUANTITY_LISTS: dict[str, tuple[str, int]] = {"at": ("length", 2)}
+"""Text options that are a fixed number of quantities of one dimension, separated by
+commas (``--at X,Y``: ``2mm,-1mm``)."""
+
+NOT_QUANTITIES = ("bind", "corner", "curve", "file", "fit", "model", "points", "save-tissue",
+                  "tissue", "tissue-map", "trace")  # fmt: skip
+"""Text options that are names, files or counts (``points``: ``N`` or ``COLSxROWS``): left
+to the command. ``tests/test_sweep_spec.py`` checks that every text option of every
+sweepable command is in one of these lists."""
+
+
+def check_value(name: str, text: str) -> None:
+    """Read ``text``, the value of option ``--name``, as the command will (a quantity in
+    its unit, a ``param`` as ``NAME=VALUE``); a :class:`SpecError` if it cannot be read."""
+    try:
+        if name == "param":
+            pname, sep, value = text.partition("=")
+            if not sep:
+                raise SpecError(f"--param: write NAME=VALUE with a unit, got {text!r}")
+            parse_quantity(value, parameter_dimension(pname.strip()), f"--param {pname}")
+            return
+        if name in QUANTITY_LISTS:
+            dim, n = QUANTITY_LISTS[name]
+            parts = text.split(",")
+            if len(parts) != n:
+                raise SpecError(f"--{name} takes {n} values separated by commas, got {text!r}")
+            for part in parts:
+                parse_quantity(part.strip(), dim, f"--{name}")
+            return
+        dims = QUANTITIES.get(name, ())
+        errors = []
+        for dim in dims:
+            try:
+                parse_quantity(text, dim, f"--{name}")
+                return
+            except TissueSimError as exc:
+                errors.append(str(exc))
+        if len(errors) == 1 or (errors and "has no unit" in errors[0]):
+            raise SpecError(errors[0])  # the command's own line
+        if errors:
+            kinds = " or ".join(d.replace("_", " ") for d in dims)
+            raise SpecError(f"--{name}: cannot read {text!r} as a {kinds} (e.g. 4mm or 5N)")
+    except TissueSimError as exc:  # a UnitError: the same line the command would print
+        raise SpecError(str(exc)) from None
 
 
 def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -95,6 +156,7 @@ class Command:
             raise SpecError(f"outputs: {command!r} has no rerun recording")
         self.output_argv = [*out, "--json"]
         self.takes_seed = "seed" in self.options
+        self._checked: set[tuple[str, str]] = set()
 
     def argv(self, options: dict) -> list[str]:
         """The command line of a run with ``options`` (name without dashes -> value: text,
@@ -115,14 +177,27 @@ class Command:
                 argv += [f"--{name}"] if value else []
             elif isinstance(action, argparse._AppendAction):
                 for v in value if isinstance(value, list) else [value]:
-                    argv += [f"--{name}", _text(name, v)]
+                    argv += [f"--{name}", self._value(name, action, v)]
             elif isinstance(value, list):
                 raise SpecError(
                     f"option {name!r} takes one value; to sweep it, put the list under [grid]"
                 )
             else:
-                argv += [f"--{name}", _text(name, value)]
+                argv += [f"--{name}", self._value(name, action, value)]
         return argv
+
+    def _value(self, name: str, action: argparse.Action, value) -> str:
+        """``value`` as the command line's text, read once as the command will read it
+        (typed options are argparse's: :meth:`check`)."""
+        text = _text(name, value)
+        key = (name, text)
+        if action.type is None and key not in self._checked:
+            try:
+                check_value(name, text)
+            except SpecError as exc:
+                raise SpecError(f"option {name!r} = {value!r}: {exc}") from None
+            self._checked.add(key)  # a spec of thousands of runs repeats few values
+        return text
 
     def check(self, argv: list[str]) -> None:
         """Parse a full command line as the worker will: an invalid choice or a malformed

@@ -49,13 +49,20 @@ def run_sweep(
         metadata: stored in the table's schema.
     """
     start = time.perf_counter()
-    folder.create(spec_text)
+    with folder.lock():  # one sweep per folder: what a killed one left is stale
+        folder.remove_stale()
+        folder.create(spec_text)
+        return _run(tasks, engine, folder, metadata, retry_failed, progress, start)
+
+
+def _run(tasks, engine, folder, metadata, retry_failed, progress, start) -> Summary:
     rows = folder.finished(tasks)
     todo = [t for t in tasks if t.id not in rows
             or (retry_failed and rows[t.id]["status"] == "failed")]  # fmt: skip
     skipped = len(tasks) - len(todo)
     progress = progress or Progress(len(tasks), skipped)
     ran = {"n": 0, "failed": 0, "table_at": time.monotonic()}
+    inputs = [t.inputs for t in tasks]  # the spec fixes the in.* columns and their types
 
     def ordered() -> list[dict]:
         return [rows[t.id] for t in tasks if t.id in rows]
@@ -68,7 +75,7 @@ def run_sweep(
         ran["failed"] += outcome.status == "failed"
         progress.update(outcome.status)
         if time.monotonic() - ran["table_at"] > TABLE_EVERY_S:
-            folder.write_table(ordered(), metadata)
+            folder.write_table(ordered(), metadata, inputs)
             ran["table_at"] = time.monotonic()
 
     try:
@@ -76,6 +83,6 @@ def run_sweep(
     finally:
         progress.close()
         if stop_signal() is None:  # a signal discards outputs; the rows stay for a restart
-            folder.write_table(ordered(), metadata)
+            folder.write_table(ordered(), metadata, inputs)
     return Summary(len(tasks), skipped, ran["n"], ran["failed"], ordered(),
                    time.perf_counter() - start)  # fmt: skip

@@ -8,7 +8,9 @@ Columns, in this order:
 - ``out.<key>``: the run's summary outputs, flattened (``out.grid.cell_m``);
 - ``wall_time_s``, ``host`` and ``version.<package>``: what the run ran on.
 
-Lists and mixed values are stored as JSON text. :func:`machine_columns` names the columns
+Column types are fixed by the spec, not by the outcomes (:func:`build`): tables of two
+sweeps concatenate. Lists and mixed values are stored as JSON text.
+:func:`machine_columns` names the columns
 that measure the machine rather than the model (wall times, host): two runs of one spec
 agree on every other column.
 """
@@ -43,39 +45,73 @@ def machine_columns(names) -> list[str]:
     return [n for n in names if n in MACHINE or (n.startswith("out.") and _TIMING.search(n))]
 
 
-def _column(values: list):
+FIXED = {"task_id": "string", "index": "int64", "status": "string", "error": "string",
+         "seed": "int64", "wall_time_s": "float64", "host": "string"}  # fmt: skip
+"""Types of the columns every table has, whatever the runs did (``version.*``: string)."""
+
+
+def kind(values) -> str:
+    """The column type of ``values`` (JSON values, None for missing): ``bool``,
+    ``float64`` (any numbers, whole ones too: a summary may print ``0`` for a float),
+    ``string``, ``json`` (lists, mixtures: JSON text) or ``null`` (no value at all)."""
+    present = [v for v in values if v is not None]
+    if not present:
+        return "null"
+    if all(isinstance(v, bool) for v in present):
+        return "bool"
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in present):
+        return "float64"
+    if all(isinstance(v, str) for v in present):
+        return "string"
+    return "json"
+
+
+def _column(values: list, type_: str):
     import pyarrow as pa
 
-    present = [v for v in values if v is not None]
-    if all(isinstance(v, bool) for v in present):
-        return pa.array(values, pa.bool_())
-    if all(isinstance(v, int) and not isinstance(v, bool) for v in present):
-        return pa.array(values, pa.int64())
-    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in present):
+    if type_ == "json":
+        return pa.array([None if v is None else json.dumps(v) for v in values], pa.string())
+    if type_ == "float64":
         return pa.array([None if v is None else float(v) for v in values], pa.float64())
-    if all(isinstance(v, str) for v in present):
-        return pa.array(values, pa.string())
-    return pa.array([None if v is None else json.dumps(v) for v in values], pa.string())
+    arrow = {"bool": pa.bool_(), "int64": pa.int64(), "string": pa.string(), "null": pa.null()}
+    return pa.array(values, arrow[type_])
 
 
-def build(rows: list[dict]):
-    """A pyarrow table of ``rows`` (sorted by ``index``), columns in the order above."""
+def build(rows: list[dict], inputs: list[dict] | None = None):
+    """A pyarrow table of ``rows`` (sorted by ``index``), columns in the order above.
+
+    Column types are fixed by what the columns are, never by how the runs went: the head
+    and machine columns always have the types of :data:`FIXED` (``error`` is a string,
+    null when the run was ok); ``in.*`` columns take their names and types from
+    ``inputs`` (every task of the spec, finished or not: default the rows' own); ``out.*``
+    columns from :func:`kind`.
+    """
     import pyarrow as pa
 
     rows = sorted(rows, key=lambda r: r["index"])
+    inputs = inputs if inputs is not None else [
+        {k[3:]: v for k, v in r.items() if k.startswith("in.")} for r in rows
+    ]  # fmt: skip
+    types = dict(FIXED)
     names = list(HEAD)
-    for prefix in ("in.", "out."):
-        found = dict.fromkeys(k for r in rows for k in r if k.startswith(prefix))
-        names += found if prefix == "in." else sorted(found)
-    names += [*MACHINE, *sorted({k for r in rows for k in r if k.startswith("version.")})]
-    return pa.table({n: _column([r.get(n) for r in rows]) for n in names})
+    for name in dict.fromkeys(k for i in inputs for k in i):
+        names.append(f"in.{name}")
+        types[f"in.{name}"] = kind([i.get(name) for i in inputs])
+    outs = sorted({k for r in rows for k in r if k.startswith("out.")})
+    names += outs
+    types.update({n: kind([r.get(n) for r in rows]) for n in outs})
+    versions = sorted({k for r in rows for k in r if k.startswith("version.")})
+    names += [*MACHINE, *versions]
+    types.update(dict.fromkeys(versions, "string"))
+    return pa.table({n: _column([r.get(n) for r in rows], types[n]) for n in names})
 
 
-def write(path: Path, rows: list[dict], metadata: dict) -> None:
-    """Write the table atomically, with ``metadata`` (JSON) in the Parquet schema."""
+def write(path: Path, rows: list[dict], metadata: dict, inputs: list[dict] | None = None) -> None:
+    """Write the table atomically, with ``metadata`` (JSON) in the Parquet schema
+    (``inputs``: :func:`build`)."""
     import pyarrow.parquet as pq
 
-    table = build(rows)
+    table = build(rows, inputs)
     table = table.replace_schema_metadata({"tissuesim.sweep": json.dumps(metadata)})
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
