@@ -20,7 +20,11 @@ outputs) as a subprocess, wall time including start-up, and rerun's cost.
 
 Goals (issue 11): 32 x 32 >= 10x real time, 64 x 64 >= 3x, 128 x 128 >= 1x;
 tissue contact >= 10x faster than MuJoCo contact at 32 x 32; p99 <= 2x median;
-the default main job <= 3 s. One process at a time: run it on a quiet
+the default main job <= 3 s. The layer (``--coupling layer``, issue 21): the PSM
+drives a 10 mm flat punch (inside the patch: the layer continues beyond it) 2 mm
+into beef-liver-A (linear: the progressive liver law is extrapolated far beyond its
+data under a punch's edge, docs/layer.md); 32 x 32 >= 5x real time with p99 < 1 ms,
+64 x 64 >= 1x. One process at a time: run it on a quiet
 machine. Prints and saves JSON.
 """
 
@@ -48,24 +52,33 @@ OUT = Path(__file__).resolve().parent / "results" / "bench_palpate.json"
 PATCH = 0.02
 
 
-def history(duration: float) -> protocols.History:
-    """750 mm/min to 4 mm, held to ``duration`` [s]."""
-    ramp = 4e-3 / (750e-3 / 60)
-    return protocols.ramp_hold(4e-3, 750e-3 / 60, max(duration - ramp, 0.0), 1e-3)
+def history(duration: float, depth: float = 4e-3) -> protocols.History:
+    """750 mm/min to ``depth`` [m], held to ``duration`` [s]."""
+    ramp = depth / (750e-3 / 60)
+    return protocols.ramp_hold(depth, 750e-3 / 60, max(duration - ramp, 0.0), 1e-3)
 
 
-def ours(n: int, contact: str, duration: float, arm: str = "psm") -> dict:
-    specific = library.get("beef-liver-nonlinear-specific").specific_params()
-    grid = GridSpec(n, n, PATCH / n)
-    spec = SceneSpec(arm=arm, indenter=Indenter("flat", 0.03), grid=grid, contact=contact)
-    job = Palpation(spec, specific, history(duration))
+def ours(
+    n: int, contact: str, duration: float, arm: str = "psm", coupling: str = "columns"
+) -> dict:
+    if coupling == "layer":  # a 10 mm punch inside the patch, linear tissue (docs/layer.md)
+        specific = library.get("beef-liver-A").specific_params()
+        indenter, depth = Indenter("flat", 0.01), 2e-3
+    else:
+        specific = library.get("beef-liver-nonlinear-specific").specific_params()
+        indenter, depth = Indenter("flat", 0.03), 4e-3
+    grid = GridSpec(n, n, PATCH / n, coupling=coupling)
+    spec = SceneSpec(arm=arm, indenter=indenter, grid=grid, contact=contact)
+    job = Palpation(spec, specific, history(duration, depth))
     t0 = time.perf_counter()
     rec = palpate(job)
     total = time.perf_counter() - t0
     steps = rec.step_seconds
     median, p99 = 1e6 * float(np.median(steps)), 1e6 * float(np.percentile(steps, 99))
     return {
-        "grid": n, "contact": contact, "arm": arm, "simulated_s": rec.steps * rec.timestep,
+        "grid": n, "contact": contact, "coupling": coupling, "arm": arm,
+        "indenter": f"{indenter.kind} {indenter.size * 1e3:g} mm", "depth_m": depth,
+        "simulated_s": rec.steps * rec.timestep,
         "us_per_step_median": median, "us_per_step_p99": p99, "p99_over_median": p99 / median,
         "real_time_factor": rec.real_time_factor, "peak_force_N": float(rec["force_N"].max()),
         "build_and_run_s": total,
@@ -124,6 +137,13 @@ def main() -> None:
     parser.add_argument("--grids", type=int, nargs="+", default=[16, 32, 64, 128])
     parser.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
     parser.add_argument("--repeats", type=int, default=3, help="runs of the main job")
+    parser.add_argument(
+        "--layer-grids",
+        type=int,
+        nargs="*",
+        default=[32, 64],
+        help="grids of the layer rows (PSM, 10 mm punch, beef-liver-A)",
+    )
     args = parser.parse_args()
     ours(8, "tissue", 0.05)  # warm-up: loads the compiled code (0.4 s) outside every row
     ours(8, "mujoco", 0.05)
@@ -135,6 +155,10 @@ def main() -> None:
             print(json.dumps(rows[-1]), flush=True)
         rows.append(ours(n, "tissue", args.duration, arm="mocap"))
         print(json.dumps(rows[-1]), flush=True)
+    ours(8, "tissue", 0.05, coupling="layer")  # warm-up of the layer's compiled code
+    for n in args.layer_grids:
+        rows.append(ours(n, "tissue", args.duration, coupling="layer"))
+        print(json.dumps(rows[-1]), flush=True)
     peers = []
     for n in (g for g in args.grids if g <= 64):
         peers.append(flexcomp(n, 1000 if n <= 16 else 200 if n <= 32 else 20))
@@ -142,8 +166,9 @@ def main() -> None:
     job = main_job(args.repeats)
     print(json.dumps(job), flush=True)
 
-    def row(n, contact, arm="psm"):
-        return next(r for r in rows if (r["grid"], r["contact"], r["arm"]) == (n, contact, arm))
+    def row(n, contact, arm="psm", coupling="columns"):
+        key = (n, contact, arm, coupling)
+        return next(r for r in rows if (r["grid"], r["contact"], r["arm"], r["coupling"]) == key)
 
     speedups = {}
     for n in args.grids:
@@ -164,8 +189,17 @@ def main() -> None:
     if 32 in args.grids:
         met["vs_mujoco_contact_32"] = speedups["32"]["vs_mujoco_contact"] >= 10.0
     met["p99_over_median"] = all(
-        r["p99_over_median"] <= 2.0 for r in rows if r["contact"] == "tissue"
+        r["p99_over_median"] <= 2.0
+        for r in rows
+        if r["contact"] == "tissue" and r["coupling"] == "columns"
     )
+    # issue 21: the layer at 32 x 32 >= 5x real time with p99 < 1 ms, at 64 x 64 >= 1x
+    for n, goal in ((32, 5.0), (64, 1.0)):
+        if n in args.layer_grids:
+            layer = row(n, "tissue", coupling="layer")
+            met[f"layer_real_time_{n}"] = layer["real_time_factor"] >= goal
+            if n == 32:
+                met["layer_p99_32_below_1ms"] = layer["us_per_step_p99"] < 1000.0
     met["main_job"] = job["wall_s_median"] <= 3.0
     result = {"benchmark": "bench_palpate", "machine": describe_machine(), "tissuesim": rows,
               "flexcomp": peers, "main_job": job, "speedups": speedups, "goals": goals,

@@ -21,7 +21,7 @@ from tissuesim.rheology import (
 from tissuesim.tissue import GridSpec
 from tissuesim.tissue.membrane import laplacian, laplacian_matrix
 from tissuesim.tissue.quasistatic import _contact_wrench, _implicit_coefficients
-from tissuesim.tissue.shapes import POLYTOPE, SPHERE, Shape, lowest_points
+from tissuesim.tissue.shapes import POLYTOPE, SPHERE, Shape, lowest_points, shape_of
 
 LIVER = NonlinearWiechert(  # Table 4.4, nonlinear
     k0=2.03, k1=0.438, k2=0.102, b1=5073.0, b2=39.24, kappa0=909.9, kappa1=1522.0, kappa2=81.18
@@ -111,6 +111,57 @@ def test_lowest_points_of_an_upright_box_and_a_line_beside_it():
     lowest_points(Shape(POLYTOPE, planes), c, np.eye(3).ravel(), *xy.T.copy(), out)
     assert out[:2] == pytest.approx(c[2] - half[2], abs=1e-15)
     assert out[2] == math.inf and out[3] == math.inf
+
+
+def test_lowest_points_of_a_tilted_cylinder_against_a_search(rng):
+    """The stem: a cylinder as its circumscribed prism, against a brute-force search of the
+    lowest point of the true cylinder on each vertical line (the prism is at most
+    r (1 / cos(pi/48) - 1) wider: its lowest point lies at most that much lower)."""
+    import mujoco
+
+    xml = """<mujoco><worldbody><geom name="c" type="cylinder" size="0.002 0.005"/>
+             </worldbody></mujoco>"""
+    shape = shape_of(mujoco.MjModel.from_xml_string(xml), 0)
+    R = Rotation.from_euler("xy", [0.3, -0.2]).as_matrix()
+    c = np.array([0.001, 0.0, 0.006])
+    xy = np.column_stack([rng.uniform(-0.002, 0.003, 40), rng.uniform(-0.002, 0.002, 40)])
+    out = np.empty(len(xy))
+    lowest_points(shape, c, R.ravel(), *xy.T.copy(), out)
+    # the true cylinder along each vertical line: the lowest sample of 0.2 um steps inside it
+    t = np.arange(-0.002, 0.014, 2e-7)
+    caps = 0
+    for (x, y), low in zip(xy, out, strict=True):
+        local = (np.column_stack([np.full_like(t, x), np.full_like(t, y), t]) - c) @ R
+        radial, axial = np.hypot(local[:, 0], local[:, 1]), np.abs(local[:, 2])
+        inside = (radial <= 0.002) & (axial <= 0.005)
+        if not inside.any():
+            assert math.isinf(low) or low > t[0]  # missed, or through the prism's corners only
+            continue
+        entry = int(np.argmax(inside))
+        assert low <= t[entry] + 3e-7  # the prism contains the cylinder: never higher
+        if radial[entry] < 0.002 * (1 - 1e-3):  # entering through the end cap: exact
+            caps += 1
+            assert low == pytest.approx(t[entry], abs=3e-7)
+        # through the curved wall the prism lies lower by its 0.2 % radial gap over the
+        # wall's slope there: up to 47 um on these lines, grazing ones
+    assert caps > 10
+
+
+def test_a_small_sphere_pressed_past_its_radius_meets_the_tissue_with_its_stem():
+    """A 1 mm ball on its 2 mm stem, pressed 1.5 mm: the stem's end, 1 mm above the ball's
+    tip, presses every node within 2 mm of the axis 0.5 mm deep at least."""
+    from tissuesim import protocols, scene
+    from tissuesim.indenters import Indenter
+    from tissuesim.palpation import Palpation, palpate
+
+    grid = GridSpec(16, 16, 0.016 / 16)
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 1e-3), grid=grid)
+    history = protocols.ramp_hold(1.5e-3, 1e-3, 0.05, 1e-3)
+    rec = palpate(Palpation(spec, KelvinVoigt(k=5e5, b=1e-6), history, frames_every=10))
+    r = np.hypot(*grid.node_xy().T)
+    depth = rec.frames[-1]
+    assert np.all(depth[r < 0.002 * 0.998] >= 0.5e-3 - 1e-12)
+    assert np.all(depth[r > 0.002 / math.cos(math.pi / 48) + 1e-9] == 0.0)
 
 
 def test_lowest_points_of_a_sphere():

@@ -78,5 +78,9 @@ def indenter_mjcf(ind: Indenter):
     else:
         face.size = [ind.size]
         face.pos = [0.0, 0.0, L - ind.size]
+        # the stem reaches the ball's centre, whatever its size (it poked past small balls)
+        stem = root.find("geom", "stem")
+        stem.size = [stem.size[0], (L - ind.size) / 2]
+        stem.pos = [0.0, 0.0, (L - ind.size) / 2]
     root.find("site", "tcp").pos = [0.0, 0.0, L]
     return root

@@ -12,7 +12,7 @@
   </default>
   <worldbody>
     <body name="indenter">
-      <geom name="stem" class="indenter" type="cylinder" size="0.002 0.005" pos="0 0 0.005" contype="0" conaffinity="0"/>
+      <geom name="stem" class="indenter" type="cylinder" size="0.002 0.0025" pos="0 0 0.0025" contype="0" conaffinity="0"/>
       <geom name="face" class="indenter" type="box" size="0.015 0.015 0.0025" pos="0 0 0.0075"/>
       <!-- force/torque sensor frame at the attachment (the tool side of the indenter) -->
       <site name="ft" pos="0 0 0" size="0.001"/>

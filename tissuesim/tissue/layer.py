@@ -62,6 +62,7 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.fft as sfft
+from numba import njit
 
 from tissuesim.errors import SceneError, SimulationError
 
@@ -280,10 +281,17 @@ class Layer:
         gx, gy = np.meshgrid(np.arange(nx) - (nx - 1) / 2, np.arange(ny) - (ny - 1) / 2)
         # the rigid motions over the grid (1, x, y), x and y in cells: a scaled basis
         self._basis = np.column_stack([np.ones(self.n), gx.ravel(), gy.ravel()])
+        n = self.n
         self._z: np.ndarray | None = None  # the latest unit response
-        self._last = None  # the last step: target, lower, active, u, x
+        self._target, self._reach = np.zeros(n), np.zeros(n, dtype=np.bool_)
+        self._press = np.zeros(n, dtype=np.bool_)
+        # the last step: target, lower bounds, pressed set, surface, equivalent depths
+        self._last_target, self._last_lower = np.zeros(n), np.zeros(n)
+        self._last_active = np.zeros(n, dtype=np.bool_)
+        self._last_u, self._last_x = np.zeros(n), np.zeros(n)
+        self._has_last = False
         self._steady_steps = 0  # steps the contact set has held
-        self._rigid_cache = None
+        self._rigid_cache = None  # (active, (gram_inv, Z, U)): the last rigid responses
         self._predictions = 0
         self.iterations = 0  # conjugate-gradient iterations so far (for benchmarks)
         self.solves = 0
@@ -361,20 +369,19 @@ class Layer:
         Raises:
             SimulationError: the contact set or a linear solve did not settle.
         """
-        reach = np.isfinite(s)
-        target = np.where(reach, s, 0.0)
-        active = active & reach
+        active = active.copy()
+        target = self._target
+        scale = _prepare(s, target, self._reach, active)
         free = ~active
         free_depth(free)
         x[free] = lower[free]
-        tol = 10 * CG_TOLERANCE * max(float(np.max(np.abs(target))), 1e-300)
+        tol = 10 * CG_TOLERANCE * max(scale, 1e-300)
         u = self._predict(target, x, active, lower, tol)
         for _ in range(ACTIVE_SET_ITERATIONS):
             if u is None:
                 u = self.solve_set(active, target, x)
-            press = reach & ~active & (u < target - tol)
-            if press.any():  # penetrated: pressed from their free depth on
-                active = active | press
+            if _penetrated(self._reach, active, u, target, tol, self._press):
+                active |= self._press  # pressed from their free depth on
                 u = None
                 continue
             release = commit(x, active)
@@ -383,60 +390,61 @@ class Layer:
                 return u, active
             free_depth(release)  # pulled: free again, at their free depth
             x[release] = lower[release]
-            active = active & ~release
+            active &= ~release
             u = None
         raise SimulationError("the layer's contact set did not settle")
 
     # ---------------------------------------------- the rigid-motion prediction
     def _remember(self, target, lower, active, u, x) -> None:
-        last = self._last
-        steady = last is not None and np.array_equal(active, last[2])
-        self._last = (target.copy(), lower.copy(), active.copy(), u.copy(), x.copy())
+        steady = self._has_last and _same(active, self._last_active)
         self._steady_steps = self._steady_steps + 1 if steady else 0
+        np.copyto(self._last_target, target)
+        np.copyto(self._last_lower, lower)
+        np.copyto(self._last_active, active)
+        np.copyto(self._last_u, u)
+        np.copyto(self._last_x, x)
+        self._has_last = True
 
     def _predict(self, target, x, active, lower, tol) -> np.ndarray | None:
         """The surface ``G x`` [m] if the rigid-motion prediction solves this step
         exactly (``x`` updated), else None (``x`` warm-started by the prediction)."""
-        last = self._last
-        if last is None or not np.array_equal(active, last[2]) or not active.any():
+        if not self._has_last or not _same(active, self._last_active):
             return None
         rigid = self._rigid(active)
         if rigid is None:
             return None
-        W, gram_inv, Z, U = rigid
-        ds = (target - last[0])[active]
-        c = gram_inv @ (W.T @ ds)
-        x[active] = last[4][active] + Z @ c  # from the last solution, moved rigidly
+        gram_inv, Z, U = rigid
         self._predictions += 1
-        exact = (
-            np.max(np.abs(ds - W @ c)) <= tol
-            and np.array_equal(lower[~active], last[1][~active])
-            and self._predictions % REFRESH_STEPS != 0
+        u = np.empty(self.n)
+        last = (self._last_target, self._last_lower, self._last_x, self._last_u)
+        exact = _rigid_prediction(
+            target, lower, active, self._basis, gram_inv, Z, U, *last, x, u, tol
         )
-        return last[3] + U @ c if exact else None
+        return u if exact and self._predictions % REFRESH_STEPS != 0 else None
 
     def _rigid(self, active: np.ndarray):
-        """For the contact set ``active`` (once it has held for a step): the rigid
-        motions' basis ``W`` over the set (1, x, y), the inverse of its Gram matrix, the
-        set's equivalent depths ``Z = G_AA^-1 W`` and the surface ``U = G Z`` they give,
-        or None while the set is new."""
+        """For the contact set ``active`` (once it has held for a step): the inverse of
+        the Gram matrix of the rigid motions' basis (1, x, y) over the set, the set's
+        equivalent depths ``Z = G_AA^-1 W`` (0 off the set) and the surface ``U = G Z``
+        they give; None while the set is new."""
         cached = self._rigid_cache
-        if cached is not None and np.array_equal(cached[0], active):
+        if cached is not None and _same(cached[0], active):
             return cached[1]
-        if self._steady_steps < 1:
+        if self._steady_steps < 1 or not active.any():
             return None
-        W = self._basis[active]
-        gram = W.T @ W
-        if np.linalg.cond(gram) > 1e12:  # a set on one line: tilts undetermined
-            W = W[:, :1]
-            gram = W.T @ W
-        Z = np.zeros((self.n, W.shape[1]))
-        U = np.zeros((self.n, W.shape[1]))
-        for j in range(W.shape[1]):
-            rhs = np.zeros(self.n)
-            rhs[active] = W[:, j]
-            U[:, j] = self.solve_set(active, rhs, Z[:, j])
-        entry = (W, np.linalg.inv(gram), Z[active], U)
+        basis = self._basis.copy()
+        W = basis[active]
+        if np.linalg.cond(W.T @ W) > 1e12:  # a set on one line: the tilts are undetermined
+            basis[:, 1:] = 0.0
+            W = basis[active]
+        gram_inv = np.linalg.pinv(W.T @ W)
+        Z, U = np.zeros((self.n, 3)), np.zeros((self.n, 3))
+        for j in range(3):
+            if W[:, j].any():
+                z = np.zeros(self.n)
+                U[:, j] = self.solve_set(active, basis[:, j], z)
+                Z[:, j] = z
+        entry = (gram_inv, Z, U)
         self._rigid_cache = (active.copy(), entry)
         self._z = Z[:, 0].copy()
         return entry
@@ -449,3 +457,74 @@ class Layer:
         if self._z is None:
             return np.zeros(self.n)
         return np.where(active, self._z, 0.0)
+
+
+# ------------------------------------------------------- compiled bookkeeping
+# (nothing here calls compiled code of another module, so numba's cache stays sound)
+@njit(cache=True)
+def _prepare(s, target, reach, active):
+    """``target`` = ``s`` where finite (0 else), ``reach`` = finite, ``active &= reach``;
+    returns the largest ``|target|`` [m]."""
+    scale = 0.0
+    for i in range(s.shape[0]):
+        ok = math.isfinite(s[i])
+        reach[i] = ok
+        target[i] = s[i] if ok else 0.0
+        active[i] = active[i] and ok
+        scale = max(scale, abs(target[i]))
+    return scale
+
+
+@njit(cache=True)
+def _same(a, b):
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _penetrated(reach, active, u, target, tol, press):
+    """``press``: the free nodes the indenter reaches whose surface is above it; any?"""
+    found = False
+    for i in range(u.shape[0]):
+        p = reach[i] and not active[i] and u[i] < target[i] - tol
+        press[i] = p
+        found = found or p
+    return found
+
+
+@njit(cache=True)
+def _rigid_prediction(
+    target, lower, active, basis, gram_inv, Z, U, last_target, last_lower, last_x, last_u, x, u, tol
+):
+    """The rigid motion ``c`` that fits the change of the indenter's surface over the
+    pressed set (least squares); ``x = last_x + Z c`` on the set; ``u = last_u + U c`` and
+    True if that solves the step exactly (no remainder beyond ``tol`` [m], the free
+    nodes' bounds unchanged), False otherwise."""
+    n, m = target.shape[0], basis.shape[1]
+    b = np.zeros(m)
+    for i in range(n):
+        if active[i]:
+            ds = target[i] - last_target[i]
+            for j in range(m):
+                b[j] += basis[i, j] * ds
+    c = gram_inv @ b
+    exact = True
+    for i in range(n):
+        if active[i]:
+            fit, xi = 0.0, last_x[i]
+            for j in range(m):
+                fit += basis[i, j] * c[j]
+                xi += Z[i, j] * c[j]
+            exact = exact and abs(target[i] - last_target[i] - fit) <= tol
+            x[i] = xi
+        else:
+            exact = exact and lower[i] == last_lower[i]
+    if exact:
+        for i in range(n):
+            ui = last_u[i]
+            for j in range(m):
+                ui += U[i, j] * c[j]
+            u[i] = ui
+    return exact

@@ -33,7 +33,8 @@ from tissuesim.errors import SimulationError
 ACTIVE_SET_ITERATIONS = 50
 NEWTON_ITERATIONS = 30
 RESIDUAL_TOLERANCE = 1e-11
-"""Equilibrium residual allowed on free nodes, relative to the largest node force."""
+"""Equilibrium residual allowed on free nodes, relative to the largest node force, element's
+or membrane's."""
 
 
 def laplacian(z: np.ndarray, fixed_edges: bool) -> np.ndarray:
@@ -125,8 +126,11 @@ class Membrane:
         free = ~active
         for it in range(NEWTON_ITERATIONS):
             force, tangent = trial(x)
-            residual = force + self.TL @ x
-            scale = max(float(np.max(np.abs(force))), 1e-300)
+            tension = self.TL @ x
+            residual = force + tension
+            # relative to both forces: under a stiff indenter on soft tissue the membrane
+            # carries most of the load and the element forces alone set no scale
+            scale = max(float(np.max(np.abs(force))), float(np.max(np.abs(tension))), 1e-300)
             if not free.any() or np.max(np.abs(residual[free])) <= RESIDUAL_TOLERANCE * scale:
                 return residual
             stale = self._lu is None or not np.array_equal(free, self._lu_free) or it >= 3

@@ -49,6 +49,11 @@ from tissuesim.tissue.layer import Layer
 from tissuesim.tissue.membrane import Membrane
 from tissuesim.tissue.shapes import lowest_points, shape_of
 
+STEM_REACH = 1e-3
+"""[m] height above the undeformed surface below which the indenter's other geoms (its stem)
+are part of its surface: higher, they cannot reach a node (the layer's surface rises by a
+fraction of a millimetre at most beside an indenter)."""
+
 IMPLICIT_TENDONS = ("tissue/implicit_fz", "tissue/implicit_tx", "tissue/implicit_ty")
 HFIELD = "tissue/surface"
 
@@ -117,12 +122,18 @@ class QuasiStaticTissue(Tissue):
         face = model.geom(face_geom)
         self.face, self.body = face.id, int(face.bodyid[0])
         self.shape = shape_of(model, self.face)
+        # the indenter's other geoms (its stem) press too: a small sphere pressed deeper
+        # than its radius meets the tissue with its stem
+        self._others = [(g, shape_of(model, g), _lowest_offset(model, g))
+                        for g in range(model.ngeom)
+                        if model.geom_bodyid[g] == self.body and g != self.face]  # fmt: skip
         xy = grid.node_xy() + np.asarray(center, dtype=float)  # node positions, world [m]
         self._x, self._y = (np.ascontiguousarray(c) for c in xy.T)  # contiguous: loops vectorise
         n = grid.n
         self.surface = np.empty(n)  # the indenter's depth over each node [m] (-inf: none)
         self.in_contact = np.zeros(n, dtype=np.uint8)
         self._low, self._high = np.empty(n), np.empty(n)  # lowest_points' interval ends
+        self._low_other = np.empty(n)
         self._wrench = np.zeros(3)  # Fz [N], tx, ty [N m] about the body's centre of mass
         self._K = np.zeros((3, 3))
         self._xfrc = np.zeros(6)
@@ -186,6 +197,12 @@ class QuasiStaticTissue(Tissue):
     def _advance(self, m: mujoco.MjModel, d: mujoco.MjData, h: float) -> None:
         lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], self._x,
                       self._y, self._low, self._high)  # fmt: skip
+        for g, shape, reach in self._others:
+            if d.geom_xpos[g, 2] - reach(d.geom_xmat[g]) > STEM_REACH:  # far above: skip
+                continue
+            lowest_points(shape, d.geom_xpos[g], d.geom_xmat[g], self._x, self._y,
+                          self._low_other, self._high)  # fmt: skip
+            np.minimum(self._low, self._low_other, out=self._low)
         np.negative(self._low, out=self.surface)  # surface at z = 0: depth = -height
         e = self.elements
         tangent = e.se[4]
@@ -252,11 +269,25 @@ class QuasiStaticTissue(Tissue):
         return np.where(active, e.force, 0.0), self._k
 
     def notes(self) -> list[str]:
+        notes = []
         if self.layer is not None and self.edge_contact:
-            return ["the indenter pressed the patch edge: the layer beyond the patch carries "
-                    "no load, so the edge acts as a punch's edge there (use a larger patch, "
-                    "--cell or --grid)"]  # fmt: skip
-        return []
+            notes.append("the indenter pressed the patch edge: the layer beyond the patch "
+                         "carries no load, so the edge acts as a punch's edge there (use a "
+                         "larger patch, --cell or --grid)")  # fmt: skip
+        if self.membrane is not None:
+            decay, half = self.membrane_decay_length(), min(self.grid.size) / 2
+            if decay > half / 3:  # the dent reaches the edges at more than e^-3 = 5 %
+                edges = "fixed" if self.grid.fixed_edges else "free"
+                notes.append(f"the membrane's decay length sqrt(T/k) = {decay * 1e3:.3g} mm "
+                             f"reaches the patch (half-width {half * 1e3:.3g} mm): its force "
+                             f"depends on the patch's size and its {edges} edges")  # fmt: skip
+        return notes
+
+    def membrane_decay_length(self) -> float:
+        """``sqrt(T / k)`` [m]: the distance over which the membrane's dent decays by e,
+        ``k`` the softest node's relaxed stiffness per area [N/m^3] (the longest)."""
+        k = float(np.min(self.elements.network.k0)) / self.grid.cell_area
+        return math.sqrt(self.grid.lateral / k) if k > 0 else math.inf
 
     def _apply(self, m: mujoco.MjModel, d: mujoco.MjData, new_step: bool) -> None:
         d.xfrc_applied[self.body] = self._xfrc
@@ -279,6 +310,16 @@ class QuasiStaticTissue(Tissue):
         top = model.hfield_size[hid, 2]
         elevation = np.clip(1.0 - self.depths() / top, 0.0, 1.0)
         model.hfield_data[adr : adr + self.grid.n] = elevation
+
+
+def _lowest_offset(model: mujoco.MjModel, g: int):
+    """How far below its centre geom ``g`` reaches [m], given its rotation (9,): exact for a
+    cylinder (``half |a_z| + r sqrt(1 - a_z^2)``, ``a`` its axis), the bounding sphere else."""
+    if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        r, half = float(model.geom_size[g, 0]), float(model.geom_size[g, 1])
+        return lambda mat: half * abs(mat[8]) + r * math.sqrt(max(0.0, 1.0 - mat[8] ** 2))
+    rbound = float(model.geom_rbound[g])
+    return lambda mat: rbound
 
 
 @njit(cache=True, fastmath={"reassoc", "nsz"})  # reassociated sums: they vectorise

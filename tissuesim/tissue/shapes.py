@@ -7,7 +7,9 @@ it. Two analytic shapes cover the indenters (:mod:`tissuesim.indenters`):
 - a convex polytope, the intersection of half-spaces ``n . q <= o`` in the
   geom's frame: a box (the flat punch) or the convex hull of a mesh (the
   wedge; MuJoCo stores mesh vertices in float32, 0.5 nm at these sizes);
-- a sphere.
+- a sphere;
+- a cylinder (the indenters' stem), as the prism of :data:`CYLINDER_FACETS` side
+  planes that circumscribes it (its radius is 0.2 % too large between facets).
 
 The vertical line ``p(t) = (x, y, t)`` meets a half-space for ``t`` above or
 below one bound; the polytope is the intersection of those intervals, and
@@ -25,6 +27,9 @@ from numba import njit
 from tissuesim.errors import SceneError
 
 POLYTOPE, SPHERE = 0, 1
+
+CYLINDER_FACETS = 48
+"""Side planes of a cylinder's prism: ``r (1 / cos(pi / 48) - 1)`` = 0.2 % of its radius."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +58,13 @@ def shape_of(model: mujoco.MjModel, geom: int) -> Shape:
         eye = np.eye(3)
         planes = np.vstack([np.column_stack([eye, size]), np.column_stack([-eye, size])])
         return Shape(POLYTOPE, planes)
+    if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        radius, half = float(size[0]), float(size[1])
+        angle = 2 * math.pi * np.arange(CYLINDER_FACETS) / CYLINDER_FACETS
+        sides = np.column_stack([np.cos(angle), np.sin(angle), np.zeros_like(angle),
+                                 np.full_like(angle, radius)])  # fmt: skip
+        caps = np.array([[0.0, 0.0, 1.0, half], [0.0, 0.0, -1.0, half]])
+        return Shape(POLYTOPE, np.vstack([caps, sides]))
     if gtype == mujoco.mjtGeom.mjGEOM_MESH:
         from scipy.spatial import ConvexHull
 
@@ -62,7 +74,9 @@ def shape_of(model: mujoco.MjModel, geom: int) -> Shape:
         eq = np.unique(np.round(hull.equations, 12), axis=0)  # coplanar facets share a plane
         return Shape(POLYTOPE, np.column_stack([eq[:, :3], -eq[:, 3]]))
     name = mujoco.mjtGeom(gtype).name
-    raise SceneError(f"indenter geom type {name} has no analytic shape (box, sphere, mesh)")
+    raise SceneError(
+        f"indenter geom type {name} has no analytic shape (box, sphere, cylinder, mesh)"
+    )
 
 
 def lowest_points(shape: Shape, pos: np.ndarray, mat: np.ndarray, x: np.ndarray, y: np.ndarray,
