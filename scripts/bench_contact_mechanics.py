@@ -37,6 +37,7 @@ from tissuesim.machine import describe as describe_machine
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.rheology import KelvinVoigt
 from tissuesim.tissue import GridSpec
+from tissuesim.tissue.layer import Layer
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_contact_mechanics.json"
 H = 0.02  # [m] the specimens' height
@@ -111,15 +112,18 @@ def thin_layers() -> dict:
 
 
 def identification() -> dict:
-    history = protocols.ramp_hold(1e-3, 1e-3, 0.1, 1e-3)
-    force = {
-        c: float(press(Indenter("flat", 0.03), history, LINEAR, 16, 0.02, c)["force_N"][-1])
-        for c in ("columns", "layer")
-    }
+    """The plate larger than the patch, which the layer refuses: what it would give, by the
+    operator alone (a square punch of the patch's size on the layer) over the columns'."""
+    n, side, d = 16, 0.02, 1e-3
+    layer = Layer(n, n, side / n, H, 0.5, H)
+    x, lower = np.zeros(n * n), np.zeros(n * n)
+    layer.contact(
+        np.full(n * n, d), x, np.ones(n * n, bool), lower, lambda m: None, lambda x, a: None
+    )
+    # a linear node law k: the layer's force k sum(x) cell^2 over the columns' k side^2 d
     return {
-        "force_N": force,
-        "layer_over_columns": force["layer"] / force["columns"],
-        "note": "the layer continues beyond the patch unloaded: a square punch of the patch",
+        "layer_over_columns": float(x.sum()) * layer.cell**2 / (side * side * d),
+        "note": "refused by the scene: the layer continues beyond the patch unloaded",
     }
 
 

@@ -227,3 +227,18 @@ def test_a_rigid_motion_of_a_held_contact_is_predicted_exactly():
     )
     assert np.abs(x - x_fresh).max() < 1e-8 * np.abs(x_fresh).max()  # achieved 2.5e-10
     assert np.abs(u - u_fresh).max() < 1e-8 * 3.5e-5  # achieved 9e-11
+
+
+@pytest.mark.parametrize("nu, tolerance", [(0.0, 1e-5), (0.3, 1e-4), (0.45, 2e-3)])
+def test_a_wide_load_on_a_thin_layer_compresses_it_as_confined_compression(nu, tolerance):
+    """A uniform pressure over a patch 20 layers wide on a layer three cells thick: at the
+    centre, the layer is in confined compression, u = p h (1 + nu)(1 - 2 nu) / ((1 - nu) E)
+    (the thin-layer limit; the tabulated correction at its coarsest relative to h)."""
+    n, cell = 64, 1e-3
+    h = 3 * cell
+    layer = Layer(n, n, cell, h, nu, H)
+    strain = 1e-3  # p / E: the equivalent depth H strain everywhere
+    u = layer.apply(np.full(n * n, strain * H)).reshape(n, n)
+    confined = strain * h * (1 + nu) * (1 - 2 * nu) / (1 - nu)
+    # achieved 5.7e-7, 8.1e-6, 6.2e-4 (nearly incompressible: the edges 32 cells away)
+    assert u[n // 2, n // 2] == pytest.approx(confined, rel=tolerance)

@@ -17,6 +17,7 @@ import pytest
 
 from tissuesim import library, protocols, scene
 from tissuesim.cli import main
+from tissuesim.errors import SceneError
 from tissuesim.indenters import Indenter
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.rheology import KelvinVoigt
@@ -114,18 +115,28 @@ def test_a_sphere_on_linear_viscoelastic_tissue_follows_lee_and_radok(rate):
     assert np.abs(rec["force_N"] - lee_radok).max() < 0.025 * peak  # achieved 1.5 %, 1.1 %
 
 
-def test_the_identification_plate_on_a_layer_is_a_punch_of_the_patch_size():
+def test_the_identification_plate_on_a_layer_is_refused_and_would_be_a_punch_of_the_patch():
     """A plate larger than the patch: the layer continues beyond the patch unloaded, so
-    the patch is a square punch on it (stiffer than the columns' element x area, the cut
-    specimen's uniaxial test), and the run says so."""
+    the patch would be a square punch on it (stiffer than the columns' element x area,
+    the cut specimen's uniaxial test). The scene refuses it, saying why."""
     n, side, d = 12, 0.02, 1e-3
-    history = protocols.ramp_hold(d, 1e-3, 0.1, 1e-3)
-    rec = run(Indenter("flat", 0.03), history, SPRING, n, side)
+    grid = GridSpec(n, n, side / n, coupling="layer")
+    with pytest.raises(SceneError, match="must fit inside the patch"):
+        scene.SceneSpec(arm="mocap", indenter=Indenter("flat", 0.03), grid=grid)
     square = E * elastic_force(Layer(n, n, side / n, H, 0.5, H), np.full(n * n, d))
-    assert rec["force_N"][-1] == pytest.approx(square, rel=1e-7)  # achieved
     columns = SPRING.k * side * side * d
-    assert rec["force_N"][-1] / columns > 2  # achieved 3.1: confined by the layer around it
+    assert square / columns > 2  # achieved 3.1: confined by the layer around it
+
+
+def test_an_indenter_that_reaches_the_patch_edge_is_reported():
+    R = 5e-3  # at 7 mm from the centre, 2 mm deep: its contact reaches past the 10 mm edge
+    grid = GridSpec(16, 16, 0.02 / 16, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", R), grid=grid)
+    history = protocols.ramp_hold(2e-3, 1e-3, 0.05, 1e-3)
+    rec = palpate(Palpation(spec, SPRING, history, at=(7e-3, 0.0)))
     assert any("patch edge" in note for note in rec.notes)
+    centred = palpate(Palpation(spec, SPRING, history))
+    assert centred.notes == []
 
 
 def test_the_arm_and_the_kinematic_indenter_agree_on_the_layer():
@@ -190,7 +201,9 @@ def test_cli_palpate_with_the_layer_reports_it(tmp_path, capsys):
         (["--thickness", "10mm"], "needs --coupling layer"),
         (["--at", "30mm,0mm"], "off the 20 mm patch"),
         (["--at", "1mm"], "X,Y"),
-        (["--coupling", "layer", "--thickness", "2mm"], "two cells"),
+        (["--coupling", "layer", "--indenter", "sphere", "--thickness", "2mm"], "two cells"),
+        (["--coupling", "layer", "--indenter", "flat"], "must fit inside the patch"),
+        (["--coupling", "layer", "--contact", "mujoco"], "needs the tissue's own contact"),
     ],
 )
 def test_bad_layer_options_are_one_line(argv, message, tmp_path, capsys):

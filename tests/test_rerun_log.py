@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+import uuid
 
 import numpy as np
 import pytest
@@ -11,10 +12,11 @@ from tissuesim import io
 from tissuesim.cli import main
 
 
-def read_rrd(path):
-    """Entity path -> list of record batches, through rerun's RrdReader."""
+def read_rrd(path, store=None):
+    """Entity path -> list of record batches, through rerun's RrdReader (the recording, or
+    the blueprint ``store``)."""
     out = {}
-    for chunk in rr.chunk.RrdReader(path).stream():
+    for chunk in rr.chunk.RrdReader(path).stream(store=store):
         out.setdefault(str(chunk.entity_path), []).append(chunk.to_record_batch())
     return out
 
@@ -28,6 +30,104 @@ def column(batches, name):
                 col = col.cast("int64")
             values += col.to_pylist()
     return values
+
+
+def timed(batches, name, one=False):
+    """``(times [s], values)`` of a temporal component, in time order (``one``: the
+    first instance of each row, as an array)."""
+    rows = []
+    for b in batches:
+        names = b.schema.names
+        if name in names and "sim_time" in names:
+            t = b.column(names.index("sim_time")).cast("int64").to_pylist()
+            rows += zip(t, b.column(names.index(name)).to_pylist(), strict=True)
+    rows.sort(key=lambda r: r[0])
+    values = [r[1] for r in rows]
+    return np.array([r[0] for r in rows]) * 1e-9, np.array(
+        [v[0] for v in values]
+    ) if one else values
+
+
+def static(batches, name):
+    """The instances of a static component."""
+    return next(
+        b.column(b.schema.names.index(name)).to_pylist()[-1]
+        for b in batches
+        if name in b.schema.names and "sim_time" not in b.schema.names
+    )
+
+
+def rotate(q_xyzw, v):
+    """``v`` rotated by a unit quaternion in rerun's (x, y, z, w) order."""
+    u, w, v = np.asarray(q_xyzw[:3]), q_xyzw[3], np.asarray(v, dtype=float)
+    return v + 2 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def blueprint_views(path):
+    """The views the recording's last blueprint lays out, walked from its viewport:
+    ``(class, origin, query expressions)``."""
+    reader = rr.chunk.RrdReader(path)
+    rows = {}
+    for entity, batches in read_rrd(path, reader.blueprints()[-1]).items():
+        for b in batches:
+            for i, name in enumerate(b.schema.names):
+                if ":" in name:
+                    rows.setdefault(entity, {})[name] = b.column(i).to_pylist()[-1]
+    root = uuid.UUID(bytes=bytes(rows["/viewport"]["ViewportBlueprint:root_container"][0]))
+    views, todo = [], [f"container/{root}"]
+    while todo:
+        item = todo.pop()
+        fields = rows[f"/{item}"]
+        if item.startswith("container/"):
+            todo += fields["ContainerBlueprint:contents"]
+        else:
+            queries = rows[f"/{item}/ViewContents"]["ViewContents:query"]
+            views.append(
+                (
+                    fields["ViewBlueprint:class_identifier"][0],
+                    fields["ViewBlueprint:space_origin"][0],
+                    queries,
+                )
+            )
+    return views
+
+
+VIEW_CLASSES = {
+    "Scalars": {"TimeSeries"},
+    "TextDocument": {"TextDocument"},
+    "Tensor": {"Tensor"},
+    "LineStrips2D": {"2D"},
+    "Points2D": {"2D"},
+    "Image": {"2D"},
+    "ViewCoordinates": {"2D", "3D"},
+    "Transform3D": {"2D", "3D"},
+}
+"""Which views show an archetype (any other: a 3-D view)."""
+
+
+def shows(view, entity):
+    """Whether ``view``'s query expressions take in ``entity``."""
+    _, origin, queries = view
+    hits = {"+": False, "-": False}
+    for q in queries:
+        sign = "-" if q.startswith("-") else "+"
+        expr = q.lstrip("+- ").replace("$origin", origin.rstrip("/"))
+        if entity == expr or (expr.endswith("/**") and (entity + "/").startswith(expr[:-2])):
+            hits[sign] = True
+    return hits["+"] and not hits["-"]
+
+
+def unshown(path):
+    """``(entity, archetype)`` of the recording that no view of its blueprint shows."""
+    views = blueprint_views(path)
+    missing = []
+    for entity, batches in read_rrd(path).items():
+        archetypes = {n.split(":")[0] for b in batches for n in b.schema.names if ":" in n}
+        for a in sorted(archetypes - {"RecordingInfo"}):  # /__properties: rerun's own
+            classes = VIEW_CLASSES.get(a, {"3D"})
+            if not any(v[0] in classes and shows(v, entity) for v in views):
+                missing.append((entity, a))
+    return missing
 
 
 def test_palpation_recording_matches_the_csv(tmp_path, monkeypatch, capsys):
@@ -50,7 +150,7 @@ def test_palpation_recording_matches_the_csv(tmp_path, monkeypatch, capsys):
     meta = column(chunks["/metadata"], "TextDocument:text")
     text = meta[0][0] if isinstance(meta[0], list) else meta[0]
     assert "beef-liver-nonlinear-specific" in text and "mujoco" in text
-    assert "/world/arm" in chunks
+    assert "/world/arm/links" in chunks and "/world/indenter" in chunks
     branches = column(chunks["/centre_node/branch_1"], "Scalars:scalars")
     assert len(branches) == csv.t.size and max(v[0] for v in branches) > 0
 
@@ -128,6 +228,7 @@ def test_fit_recording_has_measured_fitted_and_residuals(tmp_path, capsys):
     measured = column(chunks["/fit/c.csv/measured"], "Scalars:scalars")
     assert np.allclose([v[0] for v in measured], 0.3 * t + 0.01 * t**2)
     assert "/fit/c.csv/kelvin" in chunks and "/residuals/c.csv/kelvin" in chunks
+    assert unshown(rrd) == []  # fit sends no blueprint: the recorder's own shows every curve
 
 
 def test_control_recording_has_every_case(tmp_path, capsys):
@@ -136,3 +237,139 @@ def test_control_recording_has_every_case(tmp_path, capsys):
     chunks = read_rrd(rrd)
     desired = [v[0] for v in column(chunks["/control/nominal/desired"], "Scalars:scalars")]
     assert max(desired) == pytest.approx(0.5) and "/control/nominal/error" in chunks
+
+
+def record_palpation(path, arm, indenter, grid, depth=1e-3, rate=100e-3 / 60, hold=0.1):
+    """A short palpation recorded through the Recorder as ``tissuesim palpate`` does."""
+    from tissuesim import library, protocols, rerun_log
+    from tissuesim.palpation import Palpation, palpate
+    from tissuesim.scene import SceneSpec
+
+    spec = SceneSpec(arm=arm, indenter=indenter, grid=grid)
+    specific = library.get("beef-liver-nonlinear-specific").specific_params()
+    job = Palpation(spec, specific, protocols.ramp_hold(depth, rate, hold, 1e-3), frames_every=20)
+    with rerun_log.Recorder(rerun_log.Target("save", path), "palpate", {}) as log:
+        rec = palpate(job)
+        log.palpation(rec)
+        log.force_depth(rec)
+        log.blueprint()
+    return rec
+
+
+def at(rec, name, times):
+    """Column ``name`` of ``rec`` at the samples nearest ``times`` [s]."""
+    return rec[name][np.abs(rec.t[None, :] - times[:, None]).argmin(axis=1)]
+
+
+def test_the_psm_recording_draws_the_indenter_arm_and_force_where_the_run_had_them(tmp_path):
+    """The world is z-up; the punch is the scene's box (30 x 30 x 5 mm) and its face,
+    carried by the indenter's transform, lies on the recorded contact point in every
+    frame; the arm's links run from its base through its six joints to that point; the
+    force arrow starts there and points up by the F/T force; force against depth is a
+    2-D plot with +y up. Tolerance: the joints are read after a step's integration and
+    the tip in its kinematics, one step apart (1.7 um at 100 mm/min; 1e-5 m allowed)."""
+    from tissuesim import rerun_log
+    from tissuesim.indenters import BODY, Indenter
+    from tissuesim.tissue import GridSpec
+
+    rrd = tmp_path / "psm.rrd"
+    rec = record_palpation(rrd, "psm", Indenter("flat", 0.03), GridSpec(4, 4, 0.005))
+    chunks = read_rrd(rrd)
+    z_up = rr.ViewCoordinates.RIGHT_HAND_Z_UP.as_arrow_array().to_pylist()
+    assert static(chunks["/world"], "ViewCoordinates:xyz") == z_up == [[3, 5, 1]]  # R, F, U
+    face = chunks["/world/indenter/face"]
+    half = static(face, "Boxes3D:half_sizes")[0]
+    assert np.allclose(half, [0.015, 0.015, BODY / 2])
+    t_face = np.array(static(face, "Transform3D:translation")[0])
+    q_face = static(face, "Transform3D:quaternion")[0]
+    t, p_ind = timed(chunks["/world/indenter"], "Transform3D:translation", one=True)
+    _, q_ind = timed(chunks["/world/indenter"], "Transform3D:quaternion", one=True)
+    assert len(t) == rec.frames.shape[0] > 3
+    tip = np.column_stack([at(rec, f"tip_{a}_m", t) for a in "xyz"])
+    bottom = np.array(
+        [
+            rotate(q, t_face + rotate(q_face, np.array([0, 0, half[2]]))) + p
+            for p, q in zip(p_ind, q_ind, strict=True)
+        ]
+    )
+    assert np.abs(bottom - tip).max() < 1e-5  # measured 1.7e-6: that one step
+    assert np.ptp(tip[:, 2]) > 5e-4  # the punch moved: frames are not all one pose
+
+    _, strips = timed(chunks["/world/arm/links"], "LineStrips3D:strips")
+    chain = np.array([s[0] for s in strips])  # one strip per frame
+    assert chain.shape == (len(t), 6 + 2, 3)
+    assert np.abs(chain[:, -1] - tip).max() < 1e-5 and np.ptp(chain[:, 0], axis=0).max() < 1e-12
+    _, origins = timed(chunks["/world/contact/force"], "Arrows3D:origins")
+    _, vectors = timed(chunks["/world/contact/force"], "Arrows3D:vectors")
+    assert np.allclose(np.concatenate(origins), tip, rtol=0, atol=1e-8)  # float32
+    force = rerun_log.FORCE_ARROW_SCALE * at(rec, "arm_force_N", t)
+    assert np.allclose(np.concatenate(vectors), np.column_stack([0 * force, 0 * force, force]))
+    assert force.max() > 0
+
+    curve = chunks["/force_vs_depth"]
+    assert static(curve, "ViewCoordinates:xyz") == [[3, 1, 6]]  # x right, y up (a plot)
+    assert np.allclose(
+        static(curve, "LineStrips2D:strips")[0],
+        np.column_stack([rec["depth_m"] * 1e3, rec["force_N"]]),
+    )
+    assert unshown(rrd) == []
+
+
+@pytest.mark.parametrize("kind", ["flat", "wedge", "sphere"])
+def test_each_indenter_is_its_geom_posed_on_the_contact_point(kind, tmp_path):
+    """The kinematic indenter (a mocap body) in each shape: a box, the wedge's mesh
+    (6 vertices, its edge on the contact point) or a sphere of the indenter's radius
+    whose centre is one radius above it, in every frame (to 1e-8 m: the pose is the
+    recorded tip's; rerun keeps positions in float32, 6e-10 m at 10 mm)."""
+    from tissuesim.indenters import Indenter
+    from tissuesim.tissue import GridSpec
+
+    rrd = tmp_path / f"{kind}.rrd"
+    ind = Indenter.default(kind)
+    rec = record_palpation(rrd, "mocap", ind, GridSpec(2, 2, 0.01), rate=750e-3 / 60, hold=0.05)
+    chunks = read_rrd(rrd)
+    face = chunks["/world/indenter/face"]
+    t_face = np.array(static(face, "Transform3D:translation")[0])
+    q_face = static(face, "Transform3D:quaternion")[0]
+    t, p_ind = timed(chunks["/world/indenter"], "Transform3D:translation", one=True)
+    _, q_ind = timed(chunks["/world/indenter"], "Transform3D:quaternion", one=True)
+    tip = np.column_stack([at(rec, f"tip_{a}_m", t) for a in "xyz"])
+
+    def world(local):  # face-frame points -> world, one frame per row of the result
+        return np.array(
+            [
+                [rotate(q, t_face + rotate(q_face, v)) + p for v in local]
+                for p, q in zip(p_ind, q_ind, strict=True)
+            ]
+        )
+
+    if kind == "flat":
+        half = static(face, "Boxes3D:half_sizes")[0]
+        assert np.allclose(half[:2], ind.size / 2)
+        low = world([[0, 0, half[2]]])[:, 0]
+    elif kind == "sphere":
+        assert np.allclose(static(face, "Ellipsoids3D:half_sizes")[0], ind.size)
+        low = world([[0, 0, 0]])[:, 0] - [0, 0, ind.size]
+    else:
+        v = np.array(static(face, "Mesh3D:vertex_positions"))
+        assert v.shape == (6, 3)
+        corners = world(v)  # MuJoCo keeps a mesh in its principal axes: order in the world
+        edge = corners[:, np.argsort(corners[0, :, 2])[:2]]  # the two lowest: the tip edge
+        assert np.allclose(np.linalg.norm(edge[:, 0] - edge[:, 1], axis=1), ind.size)
+        low = edge.mean(axis=1)
+    assert np.abs(low - tip).max() < 1e-8  # measured 4e-10
+    assert "/world/arm/links" not in chunks and unshown(rrd) == []
+
+
+def test_teleop_recordings_get_a_blueprint_that_shows_every_entity(tmp_path, monkeypatch, capsys):
+    """teleop never asks for a blueprint: the recorder sends one when it closes, and it
+    takes in every series (the loop's trace as well as the session's) and the scene."""
+    monkeypatch.chdir(tmp_path)
+    rrd = tmp_path / "teleop.rrd"
+    argv = ["teleop", "--grid", "2", "--duration", "0.3s", "--no-plot", "--rerun", f"save:{rrd}"]
+    assert main(argv) == 0
+    views = blueprint_views(rrd)
+    assert {"3D", "TimeSeries", "TextDocument"} <= {v[0] for v in views}
+    chunks = read_rrd(rrd)
+    assert "/teleop/force/slave" in chunks and "/world/indenter/face" in chunks
+    assert unshown(rrd) == []

@@ -524,3 +524,24 @@ def test_the_contact_kernel_writes_only_into_its_arrays(model):
                                       touch, totals, tuple(scratch))  # fmt: skip
         assert code == 0
         assert all(np.all(tail == 77) for _, tail in guarded)
+
+
+OFFSETS = [(0.0, 0.0), (0.1e-3, 0.03e-3), (0.16e-3, 0.0), (0.3e-3, 0.2e-3)]  # [m]
+
+
+@pytest.mark.parametrize("offset", OFFSETS)
+def test_a_punch_smaller_than_the_patch_presses_with_its_area_wherever_it_is(offset):
+    """Sub-cell footprint (columns): a 2 mm punch on 0.625 mm cells, anywhere, presses a
+    linear spring bed with k A d (whole cells: +56 % / -12 % by where it sat, and a move
+    of 0.16 mm changed the force by 78 %)."""
+    from tissuesim import protocols, scene
+    from tissuesim.indenters import Indenter
+    from tissuesim.palpation import Palpation, palpate
+
+    k, side, d = 5e5, 2e-3, 0.5e-3
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", side),
+                           grid=GridSpec(32, 32, 0.02 / 32))  # fmt: skip
+    history = protocols.ramp_hold(d, 1e-3, 0.05, 1e-3)
+    rec = palpate(Palpation(spec, KelvinVoigt(k=k, b=1e-6), history, at=offset))
+    assert rec["force_N"][-1] == pytest.approx(k * side * side * d, rel=1e-3)  # achieved 2e-4
+    assert rec["contact_force_N"][-1] == pytest.approx(rec["force_N"][-1], rel=1e-12)

@@ -11,13 +11,17 @@ One flag for every command, ``--rerun TARGET``:
   or Ctrl-C when run from a terminal;
 - ``off`` logs nothing.
 
-Content is on a ``sim_time`` timeline (and a ``step`` sequence): force and
-depth scalars and the Maxwell-branch forces of the centre node as whole
-columns (``send_columns``), the tissue surface as a
-``Mesh3D`` coloured by depth plus nodes as points, every ``k``-th step (30
-frames per simulated second by default), the indenter contact point and the
-arm's joint chain, and static metadata (tissue, parameters, source, protocol,
-grid, software versions). ``palpate`` streams while it runs (every 100
+Content is on a ``sim_time`` timeline (and a ``step`` sequence): every recorded
+series (forces, depths, tip, joints, the centre node's Maxwell branches, the
+driver's own) as whole columns (``send_columns``), and, every ``k``-th step (30
+frames per simulated second by default), the scene in the z-up world: the
+tissue surface as a ``Mesh3D`` coloured by depth plus its nodes as points, the
+indenter's geoms (from the scene's MuJoCo model, logged once) posed by one
+transform per frame, the arm as links between its joints, and the tool force as
+an arrow at the contact point. Force against depth is a 2-D plot with y up.
+The blueprint is built from what was logged, so every entity is in a view; it is
+sent when the recording closes if the command did not send one. The entity tree
+is in ``docs/recordings.md``. ``palpate`` streams while it runs (every 100
 recorded samples), so a spawned or served viewer shows the run as it goes.
 """
 
@@ -34,6 +38,8 @@ from tissuesim.errors import DataFileError
 
 FRAMES_PER_SECOND = 30.0
 TARGETS = "save:FILE.rrd, spawn, serve or off"
+FORCE_ARROW_SCALE = 0.01
+"""Drawn length of the tool-force arrow [m/N]: the main job's 1 N is half its 20 mm patch."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,16 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+@dataclass(frozen=True)
+class _Plot2D:
+    """A static x-y curve's extent and axis names, for its view."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+    x_name: str
+    y_name: str
+
+
 class Recorder:
     """One rerun recording; use as a context manager around the logging calls.
 
@@ -96,6 +112,14 @@ class Recorder:
         self._own: io.Transaction | None = None
         self._logged = (0, 0)  # palpation samples and surface frames already sent
         self._depth_scale = 0.0
+        self._poser: _Poser | None = None
+        # what the blueprint shows, in logging order: series paths (with their unit when
+        # known), 2-D plots, and the roots of the other views
+        self._series: dict[str, str] = {}
+        self._plots: dict[str, _Plot2D] = {}
+        self._views: dict[str, str] = {}  # entity root -> view kind
+        self._eye: tuple[np.ndarray, np.ndarray] | None = None  # 3-D view target, position [m]
+        self._sent: tuple | None = None  # the content the last blueprint was built for
 
     def __enter__(self) -> "Recorder":
         if self.target.mode == "off":
@@ -124,6 +148,8 @@ class Recorder:
         if self.rec is None:
             return
         try:
+            if exc is None and self._sent != self._content():
+                self.blueprint()  # e.g. teleop, fit: commands that never ask for one
             self.rec.flush()
             if self.target.mode == "serve" and exc is None and sys.stdin.isatty():
                 try:
@@ -159,10 +185,18 @@ class Recorder:
         self.rec.log(
             "metadata", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True
         )
+        self._views["metadata"] = "text"
 
-    def scalars(self, t: np.ndarray, series: dict[str, np.ndarray], step0: int = 0) -> None:
+    def scalars(
+        self,
+        t: np.ndarray,
+        series: dict[str, np.ndarray],
+        step0: int = 0,
+        units: dict[str, str] | None = None,
+    ) -> None:
         """Time series [SI] under their entity paths, as whole columns (``step0``: the
-        ``step`` index of the first sample)."""
+        ``step`` index of the first sample; ``units``: path -> SI unit, named in the
+        plot's title)."""
         if self.rec is None:
             return
         import rerun as rr
@@ -178,86 +212,127 @@ class Recorder:
                 columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
                 recording=self.rec,
             )
+            self._series.setdefault(path, (units or {}).get(path, ""))
 
-    def curve_2d(self, path: str, x: np.ndarray, y: np.ndarray) -> None:
-        """A static x-y line (e.g. force [N] against depth [mm])."""
+    def curve_2d(
+        self,
+        path: str,
+        x: np.ndarray,
+        y: np.ndarray,
+        x_name: str = "depth [mm]",
+        y_name: str = "force [N]",
+    ) -> None:
+        """A static x-y line in a 2-D view with +y up, like a plot (the defaults name the
+        force [N] against depth [mm] curve every caller logs)."""
         if self.rec is None:
             return
         import rerun as rr
 
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         self.rec.log(path, rr.LineStrips2D([np.column_stack([x, y])]), static=True)
+        # 2-D views are image-like (y down) unless the entity says otherwise
+        self.rec.log(path, rr.ViewCoordinates.for_2d(x="right", y="up"), static=True)
+        self._plots[path] = _Plot2D(_extent(x), _extent(y), x_name, y_name)
 
     def palpation(self, rec) -> None:
         """What the :class:`~tissuesim.session.Recording` ``rec`` holds beyond the last
-        call: every column as a scalar series under its rerun path, the surface, nodes,
-        contact point and arm. Call it with growing recordings of one run (live
-        streaming), or once with the finished one."""
+        call: every column as a scalar series under its rerun path, and the scene's
+        frames (surface, nodes, indenter, arm, contact point and tool force). Call it
+        with growing recordings of one run (live streaming), or once with the finished
+        one."""
         if self.rec is None:
             return
-        import rerun as rr
-
         j0, s0 = self._logged
         j1, s1 = rec.t.size, rec.frames.shape[0]
         self._logged = (j1, s1)
         if j1 > j0:
             series = {c.path: rec[c.name][j0:j1] for c in rec.columns}
-            self.scalars(rec.t[j0:j1], series, step0=j0)
+            units = {c.path: c.unit for c in rec.columns}
+            self.scalars(rec.t[j0:j1], series, step0=j0, units=units)
         if s0 == 0 and s1 > 0:
-            grid = rec.scene.spec.grid
-            triangles = rr.Mesh3D.from_fields(triangle_indices=_grid_triangles(grid.nx, grid.ny))
-            self.rec.log("world/tissue/surface", triangles, static=True)
+            self._scene(rec)
         for a in range(s0, s1, _FRAMES_PER_SEND):  # bounded memory for a long run's frames
             self._frames(rec, a, min(a + _FRAMES_PER_SEND, s1))
+        if self.target.mode in ("spawn", "serve") and self._sent != self._content():
+            self.blueprint()  # a live viewer lays the run out while it goes
 
-    def _frames(self, rec, s0: int, s1: int) -> None:
-        """Surface frames ``s0:s1`` of ``rec``: mesh, nodes, contact point and arm."""
+    def _scene(self, rec) -> None:
+        """What does not change over a run, logged once: the z-up world, the surface's
+        triangles, the indenter's geoms in its frame, and the styles of the moving parts."""
         import rerun as rr
 
         sc = rec.scene
         grid = sc.spec.grid
-        xy = grid.node_xy() + np.asarray(sc.spec.patch_center)
+        log = self.rec.log
+        log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        triangles = _grid_triangles(grid.nx, grid.ny)
+        log("world/tissue/surface", rr.Mesh3D.from_fields(triangle_indices=triangles), static=True)
+        log("world/tissue/nodes", rr.Points3D.from_fields(radii=0.1 * grid.cell), static=True)
+        log("world/contact/point", rr.Points3D.from_fields(radii=1e-3), static=True)
+        self._poser = _Poser(sc)
+        for name, parts in self._poser.geoms():
+            for archetype in parts:
+                log(f"world/indenter/{name}", archetype, static=True)
+        if self._poser.arm:
+            log("world/arm/links", rr.LineStrips3D.from_fields(radii=2e-3), static=True)
+            log("world/arm/joints", rr.Points3D.from_fields(radii=3e-3), static=True)
+        arrow = rr.Arrows3D.from_fields(radii=5e-4, colors=[40, 110, 220])
+        log("world/contact/force", arrow, static=True)
+        self._views["world"] = "3d"
+        # a close-up of the patch: the whole arm (half a metre) would make it a speck
+        side = max(sc.spec.patch_size)
+        target = np.array([*sc.spec.patch_center, 0.0])
+        self._eye = (target, target + side * np.array([1.2, -2.0, 1.4]))
+
+    def _frames(self, rec, s0: int, s1: int) -> None:
+        """Frames ``s0:s1`` of ``rec``, one call per entity: surface mesh and nodes, the
+        indenter's pose, the arm's links and joints, the contact point and the tool force."""
+        import rerun as rr
+
+        sc = rec.scene
+        xy = sc.spec.grid.node_xy() + np.asarray(sc.spec.patch_center)
         snaps, snaps_t = rec.frames[s0:s1], rec.frames_t[s0:s1]
         F, n = snaps.shape
         self._depth_scale = max(self._depth_scale, float(np.max(snaps)), 1e-9)
-        pts = np.concatenate([np.column_stack([xy, -nd]) for nd in snaps])
+        pts = np.empty((F, n, 3))
+        pts[:, :, :2], pts[:, :, 2] = xy, -snaps
+        pts = pts.reshape(F * n, 3)
         colors = _depth_colors(snaps.ravel() / self._depth_scale)
-        # whole columns, one call per entity: per-frame log calls cost ~7 ms each
         index = [rr.TimeColumn("sim_time", duration=snaps_t)]
+
+        def send(path, columns) -> None:
+            rr.send_columns(path, indexes=index, columns=columns, recording=self.rec)
+
         mesh = rr.Mesh3D.columns(vertex_positions=pts, vertex_colors=colors)
-        rr.send_columns(
-            "world/tissue/surface",
-            indexes=index,
-            columns=mesh.partition([n] * F),
-            recording=self.rec,
-        )
-        nodes = rr.Points3D.columns(
-            positions=pts, colors=colors, radii=np.full(F * n, 0.1 * grid.cell)
-        )
-        rr.send_columns(
+        send("world/tissue/surface", mesh.partition([n] * F))
+        send(
             "world/tissue/nodes",
-            indexes=index,
-            columns=nodes.partition([n] * F),
-            recording=self.rec,
+            rr.Points3D.columns(positions=pts, colors=colors).partition([n] * F),
         )
         k = np.searchsorted(rec.t, snaps_t).clip(0, rec.t.size - 1)
-        tip = np.column_stack([rec[f"tip_{a}_m"] for a in "xyz"])
-        rr.send_columns(
-            "world/indenter/contact_point",
-            indexes=index,
-            recording=self.rec,
-            columns=rr.Points3D.columns(positions=tip[k]),
+        tip = np.column_stack([rec[f"tip_{a}_m"][k] for a in "xyz"])
+        send("world/contact/point", rr.Points3D.columns(positions=tip))
+        q = np.column_stack([rec[c][k] for c in rec.joint_columns]) if self._poser.arm else None
+        chain, p_world_ind, q_world_ind = self._poser.poses(q, tip)
+        send(
+            "world/indenter",
+            rr.Transform3D.columns(translation=p_world_ind, quaternion=_xyzw(q_world_ind)),
         )
-        joints = rec.joint_columns
-        if sc.arm is not None and joints:
-            q = np.column_stack([rec[name] for name in joints])
-            chains = [_joint_chain(sc.arm, q[kk], sc.T_world_base) for kk in k]
-            m = chains[0].shape[0]
-            points = rr.Points3D.columns(
-                positions=np.concatenate(chains), radii=np.full(F * m, 3e-3)
+        if chain is not None:
+            m = chain.shape[1]
+            strips = rr.LineStrips3D.columns(strips=chain)  # one strip per frame
+            send("world/arm/links", strips)
+            send(
+                "world/arm/joints",
+                rr.Points3D.columns(positions=chain.reshape(F * m, 3)).partition([m] * F),
             )
-            rr.send_columns(
-                "world/arm", indexes=index, columns=points.partition([m] * F), recording=self.rec
-            )
+        force = rec["arm_force_N"][k]  # the F/T sensor, positive pressing: the tissue pushes up
+        vectors = np.zeros((F, 3))
+        vectors[:, 2] = FORCE_ARROW_SCALE * force
+        labels = [f"{f:.3g} N" for f in force]
+        send(
+            "world/contact/force", rr.Arrows3D.columns(origins=tip, vectors=vectors, labels=labels)
+        )
 
     def stiffness_map(self, m, det) -> None:
         """A :class:`tissuesim.detection.StiffnessMap` ``m`` and its detection ``det``:
@@ -278,6 +353,7 @@ class Recorder:
         rgb = (light + frac[..., None] * (dark - light)).astype(np.uint8)
         rec.log("map/stiffness", rr.Image(rgb), static=True)
         rec.log("map/stiffness_N_per_m", rr.Tensor(S), static=True)
+        self._views["map"] = "image"  # and its tensor
         if not det.found:
             return
         rows, cols = m.shape
@@ -296,25 +372,183 @@ class Recorder:
             rec.log("map/detection/outline", rr.LineStrips2D([px]), static=True)
 
     def force_depth(self, rec) -> None:
-        """The finished run's force [N] against depth [mm], a static 2-D line."""
+        """The finished run's force [N] against depth [mm], a static 2-D plot (y up)."""
         self.curve_2d("force_vs_depth", rec["depth_m"] * 1e3, rec["force_N"])
 
     def blueprint(self) -> None:
-        """3-D view, force/time and force/depth panels."""
+        """Send the layout of what has been logged: the 3-D scene (a close-up of the patch
+        and the whole arm), the stiffness map, one plot per series group (``forces``,
+        ``depth``, ``joints``...), the 2-D plots and the metadata, so every entity is in a
+        view. Called again after more was logged, it sends the layout anew."""
         if self.rec is None:
             return
+        self.rec.send_blueprint(self._blueprint())
+        self._sent = self._content()
+
+    def _content(self) -> tuple:
+        return tuple(self._series), tuple(self._plots), tuple(self._views)
+
+    def _blueprint(self):
+        import rerun as rr
         import rerun.blueprint as rrb
 
-        bp = rrb.Blueprint(
-            rrb.Horizontal(
-                rrb.Spatial3DView(origin="/world", name="scene"),
-                rrb.Vertical(
-                    rrb.TimeSeriesView(origin="/forces", name="force / time"),
-                    rrb.Spatial2DView(origin="/force_vs_depth", name="force / depth [mm]"),
-                ),
+        spatial, plots, tabs = [], [], []
+        if "world" in self._views:
+            target, position = self._eye
+            eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=[0, 0, 1])
+            spatial.append(rrb.Spatial3DView(origin="/world", name="contact", eye_controls=eye))
+            spatial.append(rrb.Spatial3DView(origin="/world", name="arm"))
+        if "map" in self._views:
+            spatial.append(rrb.Spatial2DView(origin="/map", name="stiffness map"))
+            tabs.append(rrb.TensorView(origin="/map/stiffness_N_per_m", name="stiffness [N/m]"))
+        groups: dict[str, list[str]] = {}
+        for path in self._series:
+            groups.setdefault(path.rsplit("/", 1)[0] if "/" in path else path, []).append(path)
+        for group, paths in groups.items():
+            units = sorted({self._series[p] for p in paths} - {""})
+            name = f"{group} [{', '.join(units)}]" if units else group
+            # exactly these series: a group's parent may hold other groups (teleop/...)
+            view = rrb.TimeSeriesView(
+                origin=f"/{group}", contents=[f"+ /{p}" for p in paths], name=name
             )
-        )
-        self.rec.send_blueprint(bp)
+            (plots if group == "forces" and not plots else tabs).append(view)
+        for path, p in self._plots.items():
+            view = rrb.Spatial2DView(
+                origin=f"/{path}",
+                name=f"{p.y_name} / {p.x_name}",
+                visual_bounds=rrb.VisualBounds2D(x_range=p.x, y_range=p.y, fit="stretch"),
+                spatial_information=rrb.SpatialInformation.from_fields(
+                    axes=rr.ViewCoordinates.for_2d(x="right", y="up")
+                ),
+                rulers=rrb.archetypes.Rulers(True, name_x=p.x_name, name_y=p.y_name),
+            )
+            plots.append(view)
+        if not plots and tabs:
+            plots.append(tabs.pop(0))
+        if "metadata" in self._views:
+            tabs.append(rrb.TextDocumentView(origin="/metadata", name="metadata"))
+        side = []
+        if plots:
+            side.append(rrb.Horizontal(*plots) if len(plots) > 1 else plots[0])
+        if tabs:
+            side.append(rrb.Tabs(*tabs))
+        columns = []
+        if spatial:
+            columns.append(rrb.Vertical(*spatial, row_shares=[2] + [1] * (len(spatial) - 1)))
+        if side:
+            columns.append(rrb.Vertical(*side))
+        return rrb.Blueprint(rrb.Horizontal(*columns))
+
+
+class _Poser:
+    """The arm's and indenter's poses in the world from recorded samples, through the
+    scene's own MuJoCo model (the one the run stepped, without its tissue: the grid
+    moves nothing posed here and costs 0.1 s of compile at 32 x 32 nodes, 9 ms without).
+
+    Args:
+        scene: a :class:`tissuesim.scene.Scene`.
+    """
+
+    def __init__(self, scene):
+        import mujoco
+
+        self._mj = mujoco
+        # a live stream calls this mid-run: compiling evaluates the new model, and the
+        # running tissue's passive callback raises on a model it cannot yet tell apart
+        callback = mujoco.get_mjcb_passive()
+        mujoco.set_mjcb_passive(None)
+        try:
+            self.model = mujoco.MjModel.from_xml_string(
+                scene.root.to_xml_string(), scene.root.get_assets()
+            )
+        finally:
+            mujoco.set_mjcb_passive(callback)
+        m = self.model
+        self.data = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, self.data)
+        self.tcp = m.site(scene.tcp_site).id
+        self.body = int(m.site_bodyid[self.tcp])  # the indenter's body
+        names = scene.joint_names()
+        self.arm = bool(names)
+        self.joints = np.array([m.joint(n).id for n in names], dtype=int)
+        self.qpos = m.jnt_qposadr[self.joints]
+        if self.arm:
+            self.base = int(m.body_parentid[m.jnt_bodyid[self.joints[0]]])
+        else:  # the kinematic indenter: a mocap body carries it, rigidly
+            b = self.body
+            while m.body_mocapid[b] < 0:
+                b = int(m.body_parentid[b])
+            self.mocap = int(m.body_mocapid[b])
+            self.p_tcp_mocap = self.data.mocap_pos[self.mocap] - self.data.site_xpos[self.tcp]
+
+    def geoms(self):
+        """``(name, [archetypes])`` of every geom of the indenter, in its body's frame: a
+        static transform to the geom's frame, then its shape (transparent with edges, so
+        the surface under it stays visible; a mesh is drawn solid)."""
+        import rerun as rr
+
+        m = self.model
+        for g in np.flatnonzero(m.geom_bodyid == self.body):
+            name = m.geom(g).name.rsplit("/", 1)[-1] or f"geom_{g}"
+            pose = rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g]))
+            color = (255 * m.geom_rgba[g]).astype(np.uint8)
+            size, kind, fill = m.geom_size[g], m.geom_type[g], "TransparentFillMajorWireframe"
+            types = self._mj.mjtGeom
+            if kind == types.mjGEOM_BOX:
+                shape = rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode=fill)
+            elif kind == types.mjGEOM_SPHERE:
+                shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode=fill)
+            elif kind == types.mjGEOM_ELLIPSOID:
+                shape = rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode=fill)
+            elif kind == types.mjGEOM_CYLINDER:  # MuJoCo: radius, half-length along z
+                shape = rr.Cylinders3D(
+                    lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode=fill
+                )
+            elif kind == types.mjGEOM_MESH:
+                i = m.geom_dataid[g]
+                v0, f0 = m.mesh_vertadr[i], m.mesh_faceadr[i]
+                shape = rr.Mesh3D(
+                    vertex_positions=m.mesh_vert[v0 : v0 + m.mesh_vertnum[i]],
+                    triangle_indices=m.mesh_face[f0 : f0 + m.mesh_facenum[i]],
+                    albedo_factor=color,
+                )
+            else:
+                continue  # no indenter has other geoms
+            yield name, [pose, shape]
+
+    def poses(self, q: np.ndarray | None, p_tcp_world: np.ndarray):
+        """Per frame: the arm's chain (base, every joint, contact point) ``(F, m, 3)`` [m]
+        (None without an arm), the indenter body's position ``(F, 3)`` [m] and orientation
+        ``(F, 4)`` (MuJoCo wxyz), from joints ``q`` ``(F, nq)`` or, for the kinematic
+        indenter, the recorded contact points ``p_tcp_world`` ``(F, 3)``."""
+        m, d = self.model, self.data
+        F = p_tcp_world.shape[0]
+        chain = np.empty((F, self.joints.size + 2, 3)) if self.arm else None
+        p, quat = np.empty((F, 3)), np.empty((F, 4))
+        for f in range(F):
+            if self.arm:
+                d.qpos[self.qpos] = q[f]
+            else:
+                d.mocap_pos[self.mocap] = p_tcp_world[f] + self.p_tcp_mocap
+            self._mj.mj_kinematics(m, d)
+            if self.arm:
+                chain[f, 0] = d.xpos[self.base]
+                chain[f, 1:-1] = d.xanchor[self.joints]
+                chain[f, -1] = d.site_xpos[self.tcp]
+            p[f], quat[f] = d.xpos[self.body], d.xquat[self.body]
+        return chain, p, quat
+
+
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    """rerun's quaternion order (x, y, z, w) from MuJoCo's (w, x, y, z) (tissuesim.frames)."""
+    return np.roll(np.asarray(q_wxyz, dtype=float), -1, axis=-1)
+
+
+def _extent(v: np.ndarray) -> tuple[float, float]:
+    """Range of ``v`` with a 5 % margin (a flat line gets a unit range)."""
+    lo, hi = float(np.min(v)), float(np.max(v))
+    pad = 0.05 * (hi - lo) if hi > lo else 0.5
+    return lo - pad, hi + pad
 
 
 def _grid_triangles(nx: int, ny: int) -> np.ndarray:
@@ -329,19 +563,13 @@ def _grid_triangles(nx: int, ny: int) -> np.ndarray:
     )
 
 
+_DEPTH_LEVELS = (
+    np.array([235, 200, 190]) + np.linspace(0, 1, 256)[:, None] * np.array([-85, -180, -160])
+).astype(np.uint8)
+"""256 colours, pale (undeformed) to deep red (deepest): looking them up costs less than
+half of blending every node of every frame (13 vs 31 ms for the main job's 0.4 M)."""
+
+
 def _depth_colors(frac: np.ndarray) -> np.ndarray:
-    """Pale (undeformed) to deep red (deepest), RGB uint8."""
-    f = np.clip(frac, 0.0, 1.0)[:, None]
-    light, deep = np.array([235, 200, 190]), np.array([150, 20, 30])
-    return (light + f * (deep - light)).astype(np.uint8)
-
-
-def _joint_chain(arm, q: np.ndarray, T_world_base: np.ndarray) -> np.ndarray:
-    """World positions [m] of the arm's joint origins and its TCP (a line for the viewer)."""
-    import pinocchio as pin
-
-    pin.forwardKinematics(arm.model, arm.data, q)
-    pts = [arm.data.oMi[j].translation for j in range(1, arm.model.njoints)]
-    pts.append(arm.fk(q)[:3, 3])
-    P = np.array(pts)
-    return P @ T_world_base[:3, :3].T + T_world_base[:3, 3]
+    """RGB uint8 of each depth fraction (0 undeformed, 1 deepest)."""
+    return _DEPTH_LEVELS[(np.clip(frac, 0.0, 1.0) * 255).astype(np.uint8)]

@@ -67,12 +67,30 @@ class SceneSpec:
     grid: GridSpec | None = None
     contact: str = DEFAULT_CONTACT
 
+    def _check_layer(self) -> None:
+        """The layer needs the tissue's own contact and an indenter inside the patch: the
+        layer beyond the patch carries no load, so a wider indenter is a punch the patch's
+        size whose edge is the patch's (docs/layer.md)."""
+        if self.contact != "tissue":
+            raise SceneError("the layer coupling needs the tissue's own contact (--contact tissue)")
+        ind = self.indenter
+        width = 2 * ind.size if ind.kind == "sphere" else ind.size
+        if width >= min(self.patch_size):
+            raise SceneError(
+                f"with the layer coupling the indenter must fit inside the patch (the layer "
+                f"beyond it carries no load): the {width * 1e3:g} mm {ind.kind} indenter is not "
+                f"smaller than the {min(self.patch_size) * 1e3:g} mm patch; use a smaller "
+                "indenter or a larger patch (--cell, --grid)"
+            )
+
     def __post_init__(self) -> None:
         check_contact(self.contact)
         if self.arm != MOCAP:
             arms.spec_of(self.arm)
         if self.grid is not None:
             object.__setattr__(self, "patch_size", self.grid.size)
+            if self.grid.coupling == "layer":
+                self._check_layer()
         if not all(1e-4 <= s <= 0.5 for s in self.patch_size):
             raise SceneError(
                 f"patch sides must be between 0.1 mm and 500 mm, got {self.patch_size} m"

@@ -47,7 +47,7 @@ from tissuesim.tissue.base import Tissue
 from tissuesim.tissue.grid import GridSpec
 from tissuesim.tissue.layer import Layer
 from tissuesim.tissue.membrane import Membrane
-from tissuesim.tissue.shapes import lowest_points, shape_of
+from tissuesim.tissue.shapes import lowest_points, outline_coverage, shape_of
 
 STEM_REACH = 1e-3
 """[m] height above the undeformed surface below which the indenter's other geoms (its stem)
@@ -160,6 +160,11 @@ class QuasiStaticTissue(Tissue):
             self.edge_contact = False  # the indenter pressed a node on the patch edge
         self.max_strain = 0.0  # the layer's largest equivalent strain this step [-]
         self.pressing = np.zeros(n)  # force the indenter presses each node with [N]
+        self._cover = np.ones(n)  # fraction of each cell the indenter presses (columns)
+        self._cells = np.zeros(n, dtype=np.int64)  # the cells its outline crosses
+        self._n_cells = 0
+        self._fraction, self._depth = np.empty(n), np.empty(n)
+        self._others_near = False
 
     def _implicit_setup(self, model: mujoco.MjModel):
         """Wrap indices and dof columns of the implicit-coupling tendons, or None (mocap)."""
@@ -194,27 +199,61 @@ class QuasiStaticTissue(Tissue):
         return float(self._wrench[0])
 
     # ----------------------------------------------------------- callback
-    def _advance(self, m: mujoco.MjModel, d: mujoco.MjData, h: float) -> None:
-        lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], self._x,
-                      self._y, self._low, self._high)  # fmt: skip
+    def _indenter_surface(self, d: mujoco.MjData, x, y, out, low, high, low_other) -> None:
+        """The indenter's depth [m] over the points ``(x, y)`` [m] into ``out`` (-inf where
+        it is not above them): its face and, near the surface, its other geoms."""
+        lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], x, y, low,
+                      high)  # fmt: skip
+        near = False
         for g, shape, reach in self._others:
             if d.geom_xpos[g, 2] - reach(d.geom_xmat[g]) > STEM_REACH:  # far above: skip
                 continue
-            lowest_points(shape, d.geom_xpos[g], d.geom_xmat[g], self._x, self._y,
-                          self._low_other, self._high)  # fmt: skip
-            np.minimum(self._low, self._low_other, out=self._low)
-        np.negative(self._low, out=self.surface)  # surface at z = 0: depth = -height
+            near = True
+            lowest_points(shape, d.geom_xpos[g], d.geom_xmat[g], x, y, low_other, high)
+            np.minimum(low, low_other, out=low)
+        np.negative(low, out=out)  # surface at z = 0: depth = -height
+        self._others_near = near
+
+    def _footprint_cells(self, d: mujoco.MjData) -> int:
+        """Sub-cell footprint (columns): a cell the indenter's outline crosses presses with
+        the fraction of its area the indenter covers, at the indenter's depth there
+        (:func:`~tissuesim.tissue.shapes.outline_coverage`), so that the force is
+        continuous in the indenter's lateral position. Returns how many such cells. Off
+        while the indenter's stem is near the surface (a small ball pressed past its
+        radius): then the cells are whole."""
+        self._cover[self._cells[: self._n_cells]] = 1.0  # last step's cells back to whole
+        if self._others_near:  # the stem presses too: whole cells (the outline is the face's)
+            self._n_cells = 0
+            return 0
+        count = _outline_cells(self.surface, self.grid.nx, self.grid.ny, self._cells)
+        self._n_cells = count
+        if count:
+            cells = self._cells[:count]
+            fraction, depth = self._fraction[:count], self._depth[:count]
+            outline_coverage(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face],
+                             self._x, self._y, cells, self.grid.cell, fraction, depth)  # fmt: skip
+            self.surface[cells] = depth
+            self._cover[cells] = fraction
+        return count
+
+    def _advance(self, m: mujoco.MjModel, d: mujoco.MjData, h: float) -> None:
+        self._indenter_surface(d, self._x, self._y, self.surface, self._low, self._high,
+                               self._low_other)  # fmt: skip
         e = self.elements
         tangent = e.se[4]
         if self.layer is not None:
             pressing, tangent = self._advance_layer(h)
         elif self.membrane is None:
+            outline = self._footprint_cells(d)
             code = kernel.contact_advance(self.surface, h, *self._kernel_args)
             if code == 1:
                 raise ModelValidityError(overflow_message(e.x0))
             if code == 2:
                 raise SimulationError(f"a free surface node did not converge at t = {d.time:.6f} s")
             pressing = e.force
+            if outline:  # the outline's cells press with the part the indenter covers
+                pressing = e.force * self._cover
+                self._totals[0] = pressing.sum()
         else:
 
             def trial(x):
@@ -320,6 +359,26 @@ def _lowest_offset(model: mujoco.MjModel, g: int):
         return lambda mat: half * abs(mat[8]) + r * math.sqrt(max(0.0, 1.0 - mat[8] ** 2))
     rbound = float(model.geom_rbound[g])
     return lambda mat: rbound
+
+
+@njit(cache=True)
+def _outline_cells(surface, nx, ny, out):
+    """The cells the indenter's outline crosses: a node one of whose eight neighbours
+    differs from it in having the indenter above it (finite ``surface``; diagonal ones
+    too: a corner may cross a cell whose four neighbours agree), into ``out``; returns how
+    many."""
+    count = 0
+    for j in range(ny):
+        for i in range(nx):
+            here = math.isfinite(surface[j * nx + i])
+            edge = False
+            for dj in range(max(j - 1, 0), min(j + 2, ny)):
+                for di in range(max(i - 1, 0), min(i + 2, nx)):
+                    edge = edge or math.isfinite(surface[dj * nx + di]) != here
+            if edge:
+                out[count] = j * nx + i
+                count += 1
+    return count
 
 
 @njit(cache=True, fastmath={"reassoc", "nsz"})  # reassociated sums: they vectorise
