@@ -242,3 +242,14 @@ def test_a_wide_load_on_a_thin_layer_compresses_it_as_confined_compression(nu, t
     confined = strain * h * (1 + nu) * (1 - 2 * nu) / (1 - nu)
     # achieved 5.7e-7, 8.1e-6, 6.2e-4 (nearly incompressible: the edges 32 cells away)
     assert u[n // 2, n // 2] == pytest.approx(confined, rel=tolerance)
+
+
+def test_the_circulant_preconditioner_cuts_the_conjugate_gradient_iterations():
+    """A 4 mm punch on 64 x 64 cells from rest: 9 iterations with the inverse of G's
+    circulant as preconditioner, 33 without (an iteration count, not a time)."""
+    n, cell = 64, 0.1e-3
+    layer = Layer(n, n, cell, THICK, 0.5, H)
+    X, Y = _grid(n, cell)
+    on = (np.abs(X) < 2e-3) & (np.abs(Y) < 2e-3)
+    press_elastic(layer, np.where(on, 1e-5, -np.inf))
+    assert layer.iterations <= 12  # achieved 9

@@ -211,3 +211,22 @@ def test_bad_layer_options_are_one_line(argv, message, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "p.csv").exists()
+
+
+def test_a_tissue_map_on_the_layer_feels_its_inclusion():
+    """Per-node laws on the layer (docs/layer.md: the operator stays the base tissue's):
+    a sphere over the shipped metastasis (a 4 mm disc 8.2x stiffer) pushes back harder
+    than over healthy liver, and the layer spreads the dent beyond the sphere either way."""
+    from tissuesim.tissue import maps
+
+    tissue_map = maps.load("liver-metastasis", lambda n: library.get(n).specific_params())
+    grid = GridSpec(16, 16, 0.02 / 16, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 3e-3), grid=grid)
+    history = protocols.ramp_hold(0.5e-3, 1e-3, 0.05, 1e-3)
+    over, beside = (
+        palpate(Palpation(spec, tissue_map.network(grid), history, at=at, frames_every=50))
+        for at in ((2.5e-3, -1.5e-3), (-5e-3, 5e-3))
+    )
+    assert over["force_N"][-1] > 2 * beside["force_N"][-1]  # achieved 23x (8.2x stiffer)
+    for rec in (over, beside):
+        assert (rec.frames[-1] > 0.02 * 0.5e-3).sum() > (rec.frames[-1] >= 0.45e-3).sum()

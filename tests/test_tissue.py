@@ -26,6 +26,7 @@ from tissuesim.tissue.shapes import POLYTOPE, SPHERE, Shape, lowest_points, shap
 LIVER = NonlinearWiechert(  # Table 4.4, nonlinear
     k0=2.03, k1=0.438, k2=0.102, b1=5073.0, b2=39.24, kappa0=909.9, kappa1=1522.0, kappa2=81.18
 )
+KELVIN_VOIGT = KelvinVoigt(k=2.0e3, b=40.0)  # a parallel damper, no branch (nb = 0)
 SAMPLE_12 = NonlinearWiechert(  # Table 6.3, sample 12: the stiffest published branches
     k0=18.79, k1=5.65, k2=0.17, b1=0.29, b2=0.07, kappa0=226.61, kappa1=355.52, kappa2=431.72
 )
@@ -243,13 +244,19 @@ def _assert_same_state(step, driven, nodes=slice(None)):
     for got, want in ((step.force, driven.force), (step.tangent, driven.tangent_stiffness()),
                       (step.d, driven.d), (step.branch_forces, driven.branch_forces),
                       (step.rate, driven.rate)):  # fmt: skip
-        assert np.abs(got[..., nodes] - want).max() <= 1e-14 * np.abs(want).max()
+        if want.size:  # (a network without branches has no branch state)
+            assert np.abs(got[..., nodes] - want).max() <= 1e-14 * np.abs(want).max()
 
 
 @pytest.mark.parametrize(
     ("model", "factors"),
-    [(LIVER, np.linspace(0.5, 2.0, 5)), (LIVER, np.ones(5)), (SAMPLE_12, np.linspace(0.5, 2.0, 5))],
-    ids=["liver-mixed", "liver-uniform", "sample12-mixed"],
+    [
+        (LIVER, np.linspace(0.5, 2.0, 5)),
+        (LIVER, np.ones(5)),
+        (SAMPLE_12, np.linspace(0.5, 2.0, 5)),
+        (KELVIN_VOIGT, np.linspace(0.5, 2.0, 5)),
+    ],
+    ids=["liver-mixed", "liver-uniform", "sample12-mixed", "kelvin-voigt-mixed"],
 )
 def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
     """Where the indenter pushes, the contact step is the ordinary step: the element
@@ -272,7 +279,7 @@ def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
             _assert_same_state(step, driven)
     assert states[-1].touch.all()  # still pressed: both relax slower than this retraction
     fast = np.array([step.fast.all() for step in states])
-    if model is LIVER:
+    if model is LIVER or model is KELVIN_VOIGT:  # the parallel damper takes it too
         assert fast[1:].all() and not fast[0]  # step 0 is a jump (h = 0): node by node
     else:  # achieved: fast at steps 1-3 and again from step 432 (branches relaxed)
         assert not fast[4:301].any() and fast[450:501].all()

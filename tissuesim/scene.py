@@ -73,9 +73,9 @@ class SceneSpec:
         size whose edge is the patch's (docs/layer.md)."""
         if self.contact != "tissue":
             raise SceneError("the layer coupling needs the tissue's own contact (--contact tissue)")
-        ind = self.indenter
-        width = 2 * ind.size if ind.kind == "sphere" else ind.size
-        if width >= min(self.patch_size):
+        ind = self.indenter  # a sphere's footprint depends on the depth: the run reports it
+        width = ind.size  # a flat punch's side, a wedge's length
+        if ind.kind != "sphere" and width >= min(self.patch_size):
             raise SceneError(
                 f"with the layer coupling the indenter must fit inside the patch (the layer "
                 f"beyond it carries no load): the {width * 1e3:g} mm {ind.kind} indenter is not "
