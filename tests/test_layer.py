@@ -253,3 +253,35 @@ def test_the_circulant_preconditioner_cuts_the_conjugate_gradient_iterations():
     on = (np.abs(X) < 2e-3) & (np.abs(Y) < 2e-3)
     press_elastic(layer, np.where(on, 1e-5, -np.inf))
     assert layer.iterations <= 12  # achieved 9
+
+
+def test_the_compliance_at_zero_wavenumber_is_the_confined_compression():
+    for nu in (0.0, 0.3, 0.5):
+        confined = 0.02 * (1 + nu) * (1 - 2 * nu) / (1 - nu)
+        assert surface_compliance(np.array([0.0]), 0.02, nu)[0] == pytest.approx(confined, abs=0)
+        near = surface_compliance(np.array([1e-6 / 0.02]), 0.02, nu)[0]
+        assert near == pytest.approx(confined, rel=1e-6, abs=1e-12)  # continuous at q = 0
+
+
+def test_the_correction_at_a_distance_does_not_depend_on_the_others_asked_with_it():
+    """One call for many distances equals one call each (its quadrature resolves the
+    largest distance asked: 60 h here, a thin layer under a wide patch)."""
+    h = 0.02
+    r = np.array([0.0, 0.3 * h, 2 * h, 15 * h, 60 * h])
+    together = correction_point_response(r, h, 0.5)
+    alone = [correction_point_response(np.array([v]), h, 0.5)[0] for v in r]
+    assert together == pytest.approx(alone, rel=1e-9, abs=1e-12)
+
+
+def test_the_fast_fft_path_is_taken_and_equals_the_public_one(monkeypatch):
+    """scipy's pocketfft binding called directly (scipy.fft's dispatch costs as much as a
+    64 x 64 transform): checked once at import against scipy.fft; the public path stays
+    as the fallback and gives the same operator."""
+    from tissuesim.tissue import layer as layer_module
+
+    assert layer_module._PP is not None  # this scipy offers the binding: the fast path
+    x = np.random.default_rng(3).normal(size=20 * 20)
+    fast = Layer(20, 20, 0.5e-3, 0.01, 0.5, H).apply(x)
+    monkeypatch.setattr(layer_module, "_PP", None)
+    public = Layer(20, 20, 0.5e-3, 0.01, 0.5, H).apply(x)
+    assert np.abs(fast - public).max() <= 1e-13 * np.abs(public).max()

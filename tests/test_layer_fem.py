@@ -94,6 +94,28 @@ def _punch(ramp, n, side, mesh):
     }
 
 
+def _sphere_unload(n, side, mesh):
+    """Pressed 1.5 mm in 0.5 s and drawn back out in 0.5 s: the contact shrinks, the nodes
+    it leaves are released at their free depth (the viscoelastic surface lags the ball)."""
+    R, d = 5e-3, 1.5e-3
+    t_knots, x_knots = [0.0, 0.5, 1.0, 1.2], [0.0, d, 0.0, 0.0]
+    t_fine = np.arange(0.0, 1.2 + 5e-4, 1e-3)
+    history = protocols.from_samples(t_fine, np.interp(t_fine, t_knots, x_knots))
+    grid = GridSpec(n, n, side / n, thickness=LAYER, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", R), grid=grid)
+    rec = palpate(Palpation(spec, LINEAR, history))
+    t = np.linspace(0.0, rec.t[-1], 121)
+    depth = np.interp(t, rec.t, np.maximum(rec["depth_m"], 0.0))
+    e_inf, terms = prony()
+    ref = fem_layer.indent("sphere", R, t, depth, LAYER, e_inf, terms, nu=0.5, mesh=mesh)
+    force = np.interp(t, rec.t, rec["force_N"])
+    return {
+        "force_error_of_peak": float(np.abs(force - ref.force).max() / ref.force.max()),
+        "lost_contact_s": float(t[np.argmax((t > 0.5) & (ref.force <= 0))]),
+        "min_force_N": float(force.min()),
+    }
+
+
 def compare_with_fem(fine: bool = False) -> dict:
     """Both indenters at the three rates: errors against the reference (the benchmark
     runs it with ``fine=True``: a 48 x 48 grid and the reference's fine mesh)."""
@@ -108,6 +130,7 @@ def compare_with_fem(fine: bool = False) -> dict:
         "mesh": mesh,
         "sphere": {f"ramp_{r:g}s": _sphere(r, n, 0.016, mesh) for r in RAMPS},
         "punch": {f"ramp_{r:g}s": _punch(r, 3 * n, 0.016, mesh) for r in RAMPS},
+        "sphere_unload": _sphere_unload(n, 0.016, mesh),
     }
 
 
@@ -127,3 +150,11 @@ def test_a_sphere_on_the_layer_follows_the_finite_element_reference(comparison, 
 def test_a_round_punch_on_the_layer_follows_the_finite_element_reference(comparison, ramp):
     error = comparison["punch"][f"ramp_{ramp:g}s"]["force_error_of_peak"]
     assert error < 0.015  # achieved 0.51 % at every rate
+
+
+def test_a_sphere_drawn_back_out_of_the_layer_follows_the_finite_element_reference(comparison):
+    """Unloading: the contact shrinks faster than the ball retreats (the surface lags);
+    released nodes go to their free depth; the force never pulls."""
+    row = comparison["sphere_unload"]
+    assert row["force_error_of_peak"] < 0.01  # achieved 0.35 %
+    assert row["min_force_N"] >= -1e-12  # achieved -1.5e-15 (rounding), never pulling

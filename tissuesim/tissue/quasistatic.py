@@ -164,7 +164,7 @@ class QuasiStaticTissue(Tissue):
         self._cells = np.zeros(n, dtype=np.int64)  # the cells its outline crosses
         self._n_cells = 0
         self._fraction, self._depth = np.empty(n), np.empty(n)
-        self._others_near = False
+        self._near = []
 
     def _implicit_setup(self, model: mujoco.MjModel):
         """Wrap indices and dof columns of the implicit-coupling tendons, or None (mocap)."""
@@ -204,34 +204,30 @@ class QuasiStaticTissue(Tissue):
         it is not above them): its face and, near the surface, its other geoms."""
         lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], x, y, low,
                       high)  # fmt: skip
-        near = False
+        near = []
         for g, shape, reach in self._others:
             if d.geom_xpos[g, 2] - reach(d.geom_xmat[g]) > STEM_REACH:  # far above: skip
                 continue
-            near = True
+            near.append((g, shape))
             lowest_points(shape, d.geom_xpos[g], d.geom_xmat[g], x, y, low_other, high)
             np.minimum(low, low_other, out=low)
         np.negative(low, out=out)  # surface at z = 0: depth = -height
-        self._others_near = near
+        self._near = near  # the other geoms near the surface (for the outline)
 
     def _footprint_cells(self, d: mujoco.MjData) -> int:
         """Sub-cell footprint (columns): a cell the indenter's outline crosses presses with
         the fraction of its area the indenter covers, at the indenter's depth there
         (:func:`~tissuesim.tissue.shapes.outline_coverage`), so that the force is
-        continuous in the indenter's lateral position. Returns how many such cells. Off
-        while the indenter's stem is near the surface (a small ball pressed past its
-        radius): then the cells are whole."""
+        continuous in the indenter's lateral position. Returns how many such cells."""
         self._cover[self._cells[: self._n_cells]] = 1.0  # last step's cells back to whole
-        if self._others_near:  # the stem presses too: whole cells (the outline is the face's)
-            self._n_cells = 0
-            return 0
         count = _outline_cells(self.surface, self.grid.nx, self.grid.ny, self._cells)
         self._n_cells = count
         if count:
             cells = self._cells[:count]
             fraction, depth = self._fraction[:count], self._depth[:count]
-            outline_coverage(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face],
-                             self._x, self._y, cells, self.grid.cell, fraction, depth)  # fmt: skip
+            shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
+            shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
+            outline_coverage(shapes, self._x, self._y, cells, self.grid.cell, fraction, depth)
             self.surface[cells] = depth
             self._cover[cells] = fraction
         return count

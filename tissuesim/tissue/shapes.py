@@ -135,57 +135,70 @@ def _polytope(c, mat, planes, x, y, out, hi):
         out[i] = out[i] if out[i] <= hi[i] else math.inf
 
 
-def outline_coverage(shape: Shape, pos: np.ndarray, mat: np.ndarray, x: np.ndarray,
-                     y: np.ndarray, cells: np.ndarray, cell: float, fraction: np.ndarray,
-                     depth: np.ndarray) -> None:  # fmt: skip
+def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarray,
+                     cell: float, fraction: np.ndarray, depth: np.ndarray) -> None:  # fmt: skip
     """For the grid cells ``cells`` the indenter's outline crosses (centres ``x, y`` [m],
     side ``cell`` [m]): the fraction of each cell the indenter presses (below the
     undeformed surface z = 0) into ``fraction``, and its depth [m] at the pressed point
     nearest the centre into ``depth`` (-inf where it presses none of the cell).
+    ``shapes``: the indenter's geoms as ``(Shape, pos, mat)`` (MuJoCo's ``geom_xpos``,
+    ``geom_xmat``), its face and, when it is near the surface, its stem.
 
     The fraction is ``f_x f_y``: the pressed parts of the two lines through that point
-    along x and y (a convex indenter presses one interval of a line; its ends bisected to
-    1/1024 of a cell). That is exact for an outline along the grid, corners included,
-    and continuous in the indenter's position for any outline.
+    along x and y (a convex indenter, or coaxial ones, presses one interval of a line;
+    its ends bisected to 1/1024 of a cell). That is exact for an outline along the grid,
+    corners included, and continuous in the indenter's position for any outline.
     """
-    _coverage(shape.kind, shape.planes, shape.radius, pos, mat, x, y, cells, cell, fraction,
-              depth)  # fmt: skip
+    kinds = np.array([sh.kind for sh, _, _ in shapes], dtype=np.int64)
+    radii = np.array([sh.radius for sh, _, _ in shapes])
+    planes = np.vstack([sh.planes for sh, _, _ in shapes] + [np.zeros((0, 4))])
+    ends = np.cumsum([0] + [len(sh.planes) for sh, _, _ in shapes]).astype(np.int64)
+    pos = np.array([p for _, p, _ in shapes], dtype=float).reshape(-1, 3)
+    mats = np.array([m for _, _, m in shapes], dtype=float).reshape(-1, 9)
+    _coverage(kinds, radii, planes, ends, pos, mats, x, y, cells, cell, fraction, depth)
 
 
 @njit(cache=True)
-def _depth_at(kind, planes, radius, c, mat, px, py):
-    """The indenter's depth [m] below z = 0 over the point (px, py) [m] (-inf: not over)."""
-    if kind == SPHERE:
-        rho2 = (px - c[0]) ** 2 + (py - c[1]) ** 2
-        if rho2 >= radius * radius:
-            return -math.inf
-        return -(c[2] - math.sqrt(radius * radius - rho2))
-    lo, hi = -math.inf, math.inf
-    for k in range(planes.shape[0]):
-        nx = mat[0] * planes[k, 0] + mat[1] * planes[k, 1] + mat[2] * planes[k, 2]
-        ny = mat[3] * planes[k, 0] + mat[4] * planes[k, 1] + mat[5] * planes[k, 2]
-        nz = mat[6] * planes[k, 0] + mat[7] * planes[k, 1] + mat[8] * planes[k, 2]
-        off = planes[k, 3] + nx * c[0] + ny * c[1] + nz * c[2]
-        rest = off - nx * px - ny * py
-        if abs(nz) > 1e-12:
-            if nz > 0.0:
-                hi = min(hi, rest / nz)
-            else:
-                lo = max(lo, rest / nz)
-        elif rest < 0.0:
-            return -math.inf
-    return -lo if lo <= hi else -math.inf
+def _depth_at(kinds, radii, planes, ends, pos, mats, px, py):
+    """The indenter's depth [m] below z = 0 over the point (px, py) [m] (-inf: not over):
+    the deepest of its geoms there."""
+    best = -math.inf
+    for g in range(kinds.shape[0]):
+        c, mat = pos[g], mats[g]
+        if kinds[g] == SPHERE:
+            r = radii[g]
+            rho2 = (px - c[0]) ** 2 + (py - c[1]) ** 2
+            if rho2 < r * r:
+                best = max(best, -(c[2] - math.sqrt(r * r - rho2)))
+            continue
+        lo, hi, missed = -math.inf, math.inf, False
+        for k in range(ends[g], ends[g + 1]):
+            nx = mat[0] * planes[k, 0] + mat[1] * planes[k, 1] + mat[2] * planes[k, 2]
+            ny = mat[3] * planes[k, 0] + mat[4] * planes[k, 1] + mat[5] * planes[k, 2]
+            nz = mat[6] * planes[k, 0] + mat[7] * planes[k, 1] + mat[8] * planes[k, 2]
+            off = planes[k, 3] + nx * c[0] + ny * c[1] + nz * c[2]
+            rest = off - nx * px - ny * py
+            if abs(nz) > 1e-12:
+                if nz > 0.0:
+                    hi = min(hi, rest / nz)
+                else:
+                    lo = max(lo, rest / nz)
+            elif rest < 0.0:
+                missed = True
+        if not missed and lo <= hi:
+            best = max(best, -lo)
+    return best
 
 
 @njit(cache=True)
-def _end(kind, planes, radius, c, mat, px, py, dx, dy, inner, outer):
+def _end(kinds, radii, planes, ends, pos, mats, px, py, dx, dy, inner, outer):
     """The pressed interval's end on the line (px, py) + t (dx, dy) between ``inner``
     (pressed) and ``outer`` (the cell's side) [m]: ``outer`` if pressed, else bisected."""
-    if _depth_at(kind, planes, radius, c, mat, px + outer * dx, py + outer * dy) > 0.0:
+    if _depth_at(kinds, radii, planes, ends, pos, mats, px + outer * dx, py + outer * dy) > 0:
         return outer
     for _ in range(COVERAGE_BISECTIONS):
         mid = 0.5 * (inner + outer)
-        if _depth_at(kind, planes, radius, c, mat, px + mid * dx, py + mid * dy) > 0.0:
+        if _depth_at(kinds, radii, planes, ends, pos, mats, px + mid * dx, py + mid * dy) > 0:
             inner = mid
         else:
             outer = mid
@@ -193,21 +206,21 @@ def _end(kind, planes, radius, c, mat, px, py, dx, dy, inner, outer):
 
 
 @njit(cache=True)
-def _coverage(kind, planes, radius, c, mat, x, y, cells, cell, fraction, depth):
+def _coverage(kinds, radii, planes, ends, pos, mats, x, y, cells, cell, fraction, depth):
     half = 0.5 * cell
     for m in range(cells.shape[0]):
         i = cells[m]
         # the pressed point nearest the centre: the centre, or the nearest of 7 x 7 samples
         # from side to side (a sliver along a side is seen on it)
         ax, ay = x[i], y[i]
-        d = _depth_at(kind, planes, radius, c, mat, ax, ay)
+        d = _depth_at(kinds, radii, planes, ends, pos, mats, ax, ay)
         if not d > 0.0:
             best = math.inf
             for a in range(7):
                 for b in range(7):
                     sx = x[i] + (a - 3) * cell / 6.0
                     sy = y[i] + (b - 3) * cell / 6.0
-                    ds = _depth_at(kind, planes, radius, c, mat, sx, sy)
+                    ds = _depth_at(kinds, radii, planes, ends, pos, mats, sx, sy)
                     r2 = (sx - x[i]) ** 2 + (sy - y[i]) ** 2
                     if ds > 0.0 and r2 < best:
                         best, ax, ay, d = r2, sx, sy, ds
@@ -215,11 +228,10 @@ def _coverage(kind, planes, radius, c, mat, x, y, cells, cell, fraction, depth):
             fraction[m], depth[m] = 0.0, -math.inf
             continue
         # the pressed parts of the lines through it, within the cell (offsets in [m])
-        args = (kind, planes, radius, c, mat, ax, ay)
+        args = (kinds, radii, planes, ends, pos, mats, ax, ay)
         right = _end(*args, 1.0, 0.0, 0.0, x[i] + half - ax)
         left = _end(*args, 1.0, 0.0, 0.0, x[i] - half - ax)
         up = _end(*args, 0.0, 1.0, 0.0, y[i] + half - ay)
         down = _end(*args, 0.0, 1.0, 0.0, y[i] - half - ay)
-        fx, fy = right - left, up - down
-        fraction[m] = (fx / cell) * (fy / cell)
+        fraction[m] = ((right - left) / cell) * ((up - down) / cell)
         depth[m] = d
