@@ -20,6 +20,15 @@ exact fit in <= 2 s. Posterior (item 3): samples per second of the
 8-parameter model on the Ecoflex ramp (emcee, 32 walkers, one batched
 simulation per step). ``--tiny`` checks that the script runs (small settings,
 numbers meaningless). Prints and saves JSON.
+
+Issue 25, in the same script: leave one rate out on the power-law multi-rate set
+(``tests/data/synthetic-multirate/power-law``, a law no fitted family contains)
+for every registered model, ranked by the worst left-out curve (goal: the best
+within 1.5 % of peak RMSE and 5 % largest error on every left-out rate); and the
+cost of a 1 ms step of a 32 x 32 distributed tissue (the quasi-static surface,
+a kinematic flat punch) with the fractional element against the nonlinear
+Wiechert (goal: at most 2x). ``--part loo`` or ``--part tissue`` runs that part
+alone; the other entries of the saved JSON keep their last numbers.
 """
 
 import argparse
@@ -45,6 +54,83 @@ from tissuesim.synthetic import sampled_curve  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "scripts" / "results" / "bench_fit.json"
 ECOFLEX = ROOT / "tests" / "data" / "ecoflex-compression-ramp" / "EF30_0T_A1.csv"
+POWER_LAW = ROOT / "tests" / "data" / "synthetic-multirate" / "power-law"
+RAMPS_S = (0.1, 1.0, 10.0, 100.0)  # the power-law set's ramp durations
+
+
+def power_law_curves(every: int) -> list[fit.FitCurve]:
+    """The power-law set: every sample of the ramp and of the first 2 s of the hold (the
+    fast relaxation), every ``every``-th after."""
+    out = []
+    for ramp in RAMPS_S:
+        c = io.read_curve(POWER_LAW / f"ramp-hold-{ramp:g}s.csv")
+        end, _ = fit.loading_end(c.x, c.t)
+        keep = c.t <= c.t[end] + 2.0
+        keep[::every] = keep[-1] = True
+        thin = io.Curve(c.t[keep], c.x[keep], c.f[keep], f"ramp {ramp:g} s")
+        out.append(fit.prepare(thin, name=thin.source))
+    return out
+
+
+def leave_one_rate_out(tiny: bool) -> dict:
+    """Every model fitted to three rates, predicting the fourth; ranked by the worst."""
+    from tissuesim.fit.validation import leave_one_out
+
+    curves = power_law_curves(every=50 if tiny else 10)
+    names = ("kelvin", "nonlinear-fractional-wiechert") if tiny else fit.FIT_ORDER
+    rows = []
+    for name in names:
+        t0 = time.perf_counter()
+        v = leave_one_out(name, curves, starts=1 if tiny else 2)
+        rows.append(
+            {
+                "model": name,
+                "parameters": len(fit.make_space(fit.model_class(name), curves).names),
+                "rmse_fraction_of_peak": [c.rmse_fraction_of_peak for c in v.left_out],
+                "max_error_fraction_of_peak": [c.max_error_fraction_of_peak for c in v.left_out],
+                "worst_rmse_fraction_of_peak": v.worst_error,
+                "wall_time_s": time.perf_counter() - t0,
+            }
+        )
+        print(f"loo {name}: worst {100 * v.worst_error:.2f} % ({rows[-1]['wall_time_s']:.0f} s)")
+    rows.sort(key=lambda r: r["worst_rmse_fraction_of_peak"])
+    return {
+        "curves": [c.name for c in curves],
+        "samples": [c.samples for c in curves],
+        "models": rows,
+    }
+
+
+def tissue_step(tiny: bool) -> dict:
+    """Wall time of a 32 x 32 palpation (kinematic flat punch, 3 mm held) per 1 ms step,
+    nonlinear Wiechert (Table 4.6) against the fractional element of equal springs."""
+    from tissuesim.indenters import Indenter
+    from tissuesim.palpation import Palpation, palpate
+    from tissuesim.rheology import NonlinearFractionalWiechert
+    from tissuesim.scene import SceneSpec
+    from tissuesim.tissue.grid import GridSpec
+
+    nw = library.get("beef-liver-nonlinear-specific").specific_params()
+    frac = NonlinearFractionalWiechert(
+        k0=nw.k0, kappa0=nw.kappa0, c=nw.k1, alpha=0.3, kappa=nw.kappa1
+    )
+    history = protocols.ramp_hold(3e-3, 100e-3 / 60, 0.5 if tiny else 5.0, 1e-3)
+    scene = SceneSpec(arm="mocap", indenter=Indenter("flat", 30e-3), grid=GridSpec(32, 32))
+    out = {}
+    for label, params in (("nonlinear-wiechert", nw), ("nonlinear-fractional-wiechert", frac)):
+        palpate(Palpation(scene, params, protocols.ramp_hold(1e-3, 1e-2, 0.01, 1e-3)))  # compile
+        times = []
+        for _ in range(1 if tiny else 3):
+            t0 = time.perf_counter()
+            palpate(Palpation(scene, params, history))
+            times.append(time.perf_counter() - t0)
+        us = 1e6 * min(times) / history.t.size
+        out[label] = {"us_per_step": us, "branches": params.network().nb}
+    fractional, nonlinear = (
+        out[k]["us_per_step"] for k in ("nonlinear-fractional-wiechert", "nonlinear-wiechert")
+    )
+    out["ratio"] = fractional / nonlinear
+    return out
 
 
 def problems() -> dict[str, list[fit.FitCurve]]:
@@ -137,7 +223,17 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--max-nm-evals", type=int, default=50_000)
     parser.add_argument("--tiny", action="store_true", help="check the script runs (seconds)")
+    parser.add_argument("--part", choices=("all", "loo", "tissue"), default="all")
     args = parser.parse_args()
+    if args.part != "all":
+        saved = json.loads(args.out.read_text()) if args.out.exists() else {}
+        part = leave_one_rate_out(args.tiny) if args.part == "loo" else tissue_step(args.tiny)
+        key = "leave_one_rate_out" if args.part == "loo" else "tissue_step_32x32"
+        saved.update({key: part, "machine": describe_machine()})
+        saved.setdefault("goals", {}).update(_issue25_goals(saved))
+        write_json(args.out, saved)
+        print(json.dumps(part, indent=1))
+        return
     ecoflex = problems()["Ecoflex 00-30 ramp (measured)"]
     fit.fit("kelvin", ecoflex)  # compile the kernel first
     if args.tiny:
@@ -199,8 +295,29 @@ def main() -> None:
             },
         },
     }
+    result["leave_one_rate_out"] = leave_one_rate_out(args.tiny)
+    result["tissue_step_32x32"] = tissue_step(args.tiny)
+    result["goals"].update(_issue25_goals(result))
     write_json(args.out, result)
     print(json.dumps(result["goals"], indent=2))
+
+
+def _issue25_goals(result: dict) -> dict:
+    out = {}
+    loo = result.get("leave_one_rate_out")
+    if loo:
+        best = loo["models"][0]
+        out["leave_one_rate_out_best"] = {
+            "model": best["model"],
+            "goal_rmse": 0.015,
+            "measured_worst_rmse": best["worst_rmse_fraction_of_peak"],
+            "goal_max": 0.05,
+            "measured_worst_max": max(best["max_error_fraction_of_peak"]),
+        }
+    step = result.get("tissue_step_32x32")
+    if step:
+        out["fractional_tissue_step_ratio"] = {"goal": 2.0, "measured": step["ratio"]}
+    return out
 
 
 if __name__ == "__main__":

@@ -1,16 +1,34 @@
-"""Benchmark the teleoperation loop: latency from a master command to the force returned.
+"""Benchmark the teleoperation loop: latency from a master command to the force returned, and
+the UDP bridge's state stream under a flood.
 
-For each architecture (direct, model-mediated, passive) and tissue grid (32 x 32 and 64 x 64
-by default), one teleoperated palpation of the MuJoCo PSM (the operator model presses the
-study's 4 mm, no channel delay). Latency of tick ``j``: wall time from the moment the master
-sends its command (in tick ``j``) to the moment it has the force measured after the physics
-step that command drove (in tick ``j + 1``): the slave's servo command, ``mj_step`` with the
-tissue, the session's read-outs, and the master's share of the next tick. Reported in
+Latency (``--only latency``). For each architecture (direct, model-mediated, passive) and
+tissue grid (32 x 32 and 64 x 64 by default), one teleoperated palpation of the MuJoCo PSM
+(the operator model presses the study's 4 mm, no channel delay). Latency of tick ``j``: wall
+time from the moment the master sends its command (in tick ``j``) to the moment it has the
+force measured after the physics step that command drove (in tick ``j + 1``): the slave's
+servo command, ``mj_step`` with the tissue, the session's read-outs, and the master's share
+of the next tick. Reported in
 microseconds, median and p99, beside the session's own per-step wall time and, as the peer,
 a plain palpation (:mod:`tissuesim.palpation`, planned arm, no teleoperation) on the same
 grid. Goal: p99 <= 1 ms on one core for 32 x 32 (the dVRK's teleoperation rate, 1 kHz).
 
-Pinned to one core by default (``--core``; numba on one thread). Prints and saves JSON.
+Flood (``--only flood``). An external master over the UDP bridge (``--operator udp``: the
+bridge, :class:`~tissuesim.teleop.bridge.UDPMaster`, the loop and the slave, paced to the
+wall clock) and a client in a separate process on 127.0.0.1 pressing, holding and releasing
+at 1 kHz. Two sessions in the same run, the binary wire format (``tissuesim.teleop.packets``)
+both times: the client alone (the peer), then the client plus a flood of ``--flood-rate``
+datagrams per second (default 50 000; the rate achieved is recorded) from its own socket
+(the worst case: a sender the bridge cannot tell from its peer), half random bytes, half
+well-formed in-range master commands with random sequence numbers. Measured at the bridge:
+how late each state packet leaves after the scheduled start of its tick (the pacer's
+schedule; a loop more than 10 ms behind slips, and its slips and the time lost are recorded
+beside). The slave is the lumped shaft axis by default (``--flood-slave psm`` for the MuJoCo
+PSM). Goal: at least 99 % within 2 ms, none later than 20 ms. The flood is bounded in count
+(rate x seconds) and in time (it stops by itself at its deadline), and goes to 127.0.0.1
+only.
+
+Pinned to one core by default (``--core``; numba on one thread; the flood's client goes to
+another core when there is one). Prints and saves JSON.
 """
 
 import argparse
@@ -18,18 +36,26 @@ import os
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
+import multiprocessing  # noqa: E402
+import random  # noqa: E402
+import socket  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from tissuesim import library  # noqa: E402
-from tissuesim.io import write_json
+from tissuesim.io import write_json  # noqa: E402
 from tissuesim.machine import describe as describe_machine  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_teleop.json"
 ARCHITECTURES = ("direct", "model", "passive")
 TISSUE = "phase2-15-chicken-breast"
+LOCALHOST = "127.0.0.1"
+FLOOD_RATE = 50_000  # [datagrams/s]
+FLOOD_SECONDS = 3.0  # [s] of flood per session
+LATE = 2e-3  # [s] a state packet within this of its tick is on time (goal: 99 %)
+WORST = 20e-3  # [s] no state packet later than this (goal)
 
 
 def _us(values) -> dict:
@@ -72,6 +98,185 @@ def bench_peer(nodes: int, duration: float) -> dict:
             "real_time_factor": rec.real_time_factor}  # fmt: skip
 
 
+# ------------------------------------------------------------------------------- flood
+def _encode_master(seq: int, travel: float) -> bytes:
+    """The binary wire format's master command (tissuesim.teleop.packets); the one place a
+    second format would plug in."""
+    from tissuesim.teleop.packets import encode_command
+
+    return encode_command("master", seq, (0.0, 0.0, -travel, 0.0, 0.0, 0.0))
+
+
+def _flood_pool(rng: random.Random, n: int) -> list[bytes]:
+    """``n`` hostile datagrams: half random bytes (0-200 long), half well-formed in-range
+    master commands with random sequence numbers (they cost the bridge the most)."""
+    pool = []
+    for i in range(n):
+        if i % 2:
+            pool.append(rng.randbytes(rng.randrange(0, 200)))
+        else:
+            pool.append(_encode_master(rng.getrandbits(32), rng.uniform(0.0, 0.2)))
+    return pool
+
+
+def _travel(t: float) -> float:
+    """[m] the client's handle: press 0.12 m in 0.5 s (4 mm x 30 at the slave), hold, release
+    from 2.5 s."""
+    if t < 0.5:
+        return 0.24 * t
+    if t < 2.5:
+        return 0.12
+    return max(0.12 - 0.24 * (t - 2.5), 0.0)
+
+
+def _client(address, seconds: float, rate: float, seed: int, core, queue) -> None:
+    """The external master (and, with ``rate`` > 0, the flood): sends to ``address`` on
+    127.0.0.1 only, at most ``rate x seconds`` flood datagrams, and stops at its deadline."""
+    if address[0] != LOCALHOST:
+        raise SystemExit("the flood goes to 127.0.0.1 only")
+    if core is not None:
+        os.sched_setaffinity(0, {core})
+    rng = random.Random(seed)
+    pool = _flood_pool(rng, 4096) if rate > 0 else []
+    budget = int(rate * seconds)  # the flood's bound in count
+    per_tick = int(round(rate * 1e-3))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((LOCALHOST, 0))
+    sock.setblocking(False)
+    queue.put("ready")
+    seq = flooded = states = halted = 0
+    start_by = time.perf_counter() + 60.0  # the loop starts after its scene is built
+    while states == 0 and time.perf_counter() < start_by:
+        seq += 1  # at rest until the first state packet says the loop runs
+        sock.sendto(_encode_master(seq, 0.0), address)
+        time.sleep(1e-3)
+        try:
+            sock.recv(2048)
+            states = 1
+        except (BlockingIOError, InterruptedError):
+            pass
+    t0 = time.perf_counter()
+    deadline = t0 + seconds  # the bound in time
+    tick = t0
+    while (now := time.perf_counter()) < deadline:
+        seq += 1
+        sock.sendto(_encode_master(seq, _travel(now - t0)), address)
+        n = min(per_tick, budget - flooded)
+        for i in range(n):
+            try:
+                sock.sendto(pool[(flooded + i) % len(pool)], address)
+            except OSError:  # a full send buffer: the flood is best effort
+                pass
+        flooded += n
+        for _ in range(64):  # the state packets that came (bounded)
+            try:
+                data = sock.recv(2048)
+            except (BlockingIOError, InterruptedError):
+                break
+            states += 1
+            halted += len(data) > 5 and data[5] == 2
+        tick += 1e-3
+        time.sleep(max(0.0, tick - time.perf_counter()))
+    sock.close()
+    queue.put(
+        {
+            "commands_sent": seq,
+            "flood_sent": flooded,
+            "states_received": states,
+            "halted_states_received": halted,
+            "client_seconds": time.perf_counter() - t0,
+        }
+    )
+
+
+def _lateness(late_s: np.ndarray) -> dict:
+    """How late the state packets left after the start of their ticks [ms]."""
+    late = late_s[np.isfinite(late_s)]
+    if late.size == 0:
+        return {"packets": 0}
+    return {
+        "packets": int(late.size),
+        "within_2ms": float(np.mean(late <= LATE)),
+        "median_ms": 1e3 * float(np.median(late)),
+        "p99_ms": 1e3 * float(np.percentile(late, 99)),
+        "max_ms": 1e3 * float(late.max()),
+    }
+
+
+def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core) -> dict:
+    """One external-master session over the bridge, with a flood of ``rate`` datagrams/s
+    (0: the client alone)."""
+    from tissuesim.teleop.bridge import Bridge, BridgeLimits, UDPMaster
+    from tissuesim.teleop.experiment import Setup, run_scene
+    from tissuesim.teleop.loop import run_lumped
+
+    class TimedBridge(Bridge):
+        """Stamps how late each state packet leaves after its tick's scheduled start."""
+
+        def __init__(self, limits, ticks: int):
+            super().__init__(limits)
+            self.late_s = np.full(ticks + 2, np.nan)
+            self.pacer = None
+
+        def send(self, t, *args, **kwargs) -> None:
+            before = self.counts["states_sent"]
+            super().send(t, *args, **kwargs)
+            k = int(round(t / 1e-3))
+            start = self.pacer.start_of(k)
+            if self.counts["states_sent"] != before and start is not None:
+                self.late_s[k] = time.perf_counter() - start
+
+    from tissuesim.teleop.slave import LumpedSlave
+
+    params = library.get(TISSUE).model_params()
+    setup = Setup(params, "direct", duration=seconds + 0.5)
+    warm = LumpedSlave(params, setup.dt)  # the element's first step compiles it (numba):
+    warm.command(1e-3)  # before the clock runs, not in the session's second tick
+    warm.step()
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    with TimedBridge(BridgeLimits(watchdog=0.05), setup.steps) as bridge:
+        assert bridge.address[0] == LOCALHOST
+        master = UDPMaster(bridge, setup.device, setup.dt)
+        bridge.pacer = master.pacer
+        args = (bridge.address, seconds, rate, 20261221, core, queue)
+        proc = ctx.Process(target=_client, args=args, daemon=True)
+        proc.start()
+        try:
+            if queue.get(timeout=60) != "ready":
+                raise RuntimeError("the client did not start")
+            if slave == "psm":
+                loop, _ = run_scene(setup, nodes, master=master)
+            else:
+                loop = setup.loop(master)
+                run_lumped(loop, setup.tissue, stop_when_done=False)
+            client = queue.get(timeout=30)
+        finally:
+            proc.join(10)
+            if proc.is_alive():  # ours, by its id
+                proc.terminate()
+                proc.join(5)
+    lateness = _lateness(bridge.late_s)
+    return {
+        "flood_rate_per_s": rate,
+        "format": "binary",
+        "slave": slave,
+        "grid": [nodes, nodes] if slave == "psm" else None,
+        "lateness": lateness,
+        "goal_met": lateness.get("packets", 0) > 0
+        and lateness["within_2ms"] >= 0.99
+        and lateness["max_ms"] <= 1e3 * WORST,
+        "late_ticks": master.pacer.late,
+        "slips": master.pacer.slips,
+        "slipped_s": master.pacer.slipped,
+        "ticks": int(loop.trace.t.size - 1),
+        "flood_achieved_per_s": client["flood_sent"] / client["client_seconds"],
+        "client": client,
+        "bridge_counts": dict(bridge.counts),
+        "peak_slave_depth_mm": 1e3 * float(np.max(loop.trace["slave_depth_m"])),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT, help=f"JSON result (default {OUT})")
@@ -81,13 +286,53 @@ def main() -> None:
                         help="simulated seconds per run (default 3)")  # fmt: skip
     parser.add_argument("--core", type=int, default=None,
                         help="CPU to pin to (default: the first allowed; -1: none)")  # fmt: skip
+    parser.add_argument(
+        "--only", choices=["latency", "flood"], default=None, help="one part (default: both)"
+    )
+    parser.add_argument(
+        "--flood-rate",
+        type=float,
+        default=FLOOD_RATE,
+        help=f"flood datagrams per second (default {FLOOD_RATE})",
+    )
+    parser.add_argument(
+        "--flood-seconds",
+        type=float,
+        default=FLOOD_SECONDS,
+        help=f"length of each flood session [s] (default {FLOOD_SECONDS:g})",
+    )
+    parser.add_argument(
+        "--flood-slave",
+        choices=["psm", "lumped"],
+        default="lumped",
+        help="the slave of the flood sessions: the lumped shaft axis (default: the bridge's "
+        "own work is what is measured) or the MuJoCo PSM, 16 x 16",
+    )
     args = parser.parse_args()
-    pinned = None
+    if not (0 < args.flood_rate <= 200_000 and 0 < args.flood_seconds <= 30):
+        parser.error("--flood-rate must be 0..200000 /s and --flood-seconds 0..30 s")
+    pinned = other = None
     if args.core != -1 and hasattr(os, "sched_setaffinity"):
-        pinned = args.core if args.core is not None else min(os.sched_getaffinity(0))
+        allowed = sorted(os.sched_getaffinity(0))
+        pinned = args.core if args.core is not None else allowed[0]
+        other = next((c for c in allowed if c != pinned), None)
         os.sched_setaffinity(0, {pinned})
-    runs, peers = [], []
-    for nodes in args.grids:
+    runs, peers, floods = [], [], []
+    if args.only != "latency":
+        for rate in (0.0, args.flood_rate):  # the client alone (the peer), then the flood
+            r = bench_flood(rate, args.flood_seconds, args.flood_slave, 16, other)
+            floods.append(r)
+            lat, c = r["lateness"], r["bridge_counts"]
+            nan = float("nan")
+            p99, worst = lat.get("p99_ms", nan), lat.get("max_ms", nan)
+            print(
+                f"flood {rate:8.0f}/s: {lat.get('packets', 0)} state packets, "
+                f"{100 * lat.get('within_2ms', 0):.2f} % within 2 ms, p99 {p99:.3f} ms, "
+                f"max {worst:.3f} ms; dropped {c.get('dropped', 0)} of {c.get('received', 0)}; "
+                f"{r['slips']} slips ({r['slipped_s']:.3f} s), flood achieved "
+                f"{r['flood_achieved_per_s']:.0f}/s"
+            )
+    for nodes in args.grids if args.only != "flood" else []:
         peers.append(bench_peer(nodes, args.duration))
         for arch in ARCHITECTURES:
             r = bench_teleop(arch, nodes, args.duration)
@@ -108,6 +353,9 @@ def main() -> None:
         "goal_met": bool(goal) and all(r["latency_us"]["p99"] <= 1000.0 for r in goal),
         "runs": runs,
         "peer_palpation": peers,
+        "flood_goal": "under the flood, >= 99 % of state packets within 2 ms of their tick, "
+        "none later than 20 ms",
+        "flood": floods,
     }
     write_json(args.out, result)
     print(f"-> {args.out}")

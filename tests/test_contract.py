@@ -632,8 +632,10 @@ def test_spawn_without_a_display_saves_and_says_so_once(workdir, capsys):
     recording in the default file; control's JSON delay margin is explicit bounds."""
     work = workdir / "work"
     assert main(["fit", "--model", "kelvin", "--curve", "curve.csv", "--rerun", "spawn"]) == 0
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "no display" in err, err
+    err = capsys.readouterr().err  # said once, beside the fit's own warnings (undetermined)
+    said = [line for line in err.splitlines() if "rerun" in line]
+    assert len(said) == 1 and "no display" in said[0], err
+    assert all("rerun" in line or "undetermined" in line for line in err.splitlines()), err
     assert (work / "tissuesim-out" / "fit.rrd").stat().st_size > 0
     assert main(["control", "--case", "nominal", "--rerun", "spawn", "--json"]) == 0
     out, err = capsys.readouterr()

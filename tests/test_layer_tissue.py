@@ -17,10 +17,14 @@ import pytest
 
 from tissuesim import library, protocols, scene
 from tissuesim.cli import main
-from tissuesim.errors import SceneError
+from tissuesim.drivers.kinematic import KinematicDriver
+from tissuesim.drivers.path import ContactPath
+from tissuesim.errors import ModelValidityError, SceneError
 from tissuesim.indenters import Indenter
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.rheology import KelvinVoigt
+from tissuesim.sensors import Sensor
+from tissuesim.session import Session
 from tissuesim.simulate import simulate
 from tissuesim.tissue import GridSpec
 from tissuesim.tissue.layer import Layer
@@ -230,3 +234,46 @@ def test_a_tissue_map_on_the_layer_feels_its_inclusion():
     assert over["force_N"][-1] > 2 * beside["force_N"][-1]  # achieved 23x (8.2x stiffer)
     for rec in (over, beside):
         assert (rec.frames[-1] > 0.02 * 0.5e-3).sum() > (rec.frames[-1] >= 0.45e-3).sum()
+
+
+def test_a_released_layer_of_kelvin_voigt_tissue_creeps_back_by_backward_euler():
+    """A parallel damper on the layer: once the ball has gone back to the surface, the
+    nodes it no longer touches carry no force, so each equivalent depth obeys
+    k x + b (x - x_old) / h = 0 every step: ``x_new = x_old b / (b + k h)`` (the element's
+    backward-Euler creep), whatever the layer does with the surface."""
+    k, b, h = 5e5, 5e4, 1e-3  # [N/m^3, N s/m^3, s]: a 0.1 s creep time
+    t_knots, x_knots = [0.0, 0.2, 0.25, 0.4], [0.0, 1e-3, 0.0, 0.0]
+    t = np.arange(0.0, 0.4 + 5e-4, h)
+    history = protocols.from_samples(t, np.interp(t, t_knots, x_knots))
+    grid = GridSpec(12, 12, 0.02 / 12, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
+    session = Session(spec, KelvinVoigt(k=k, b=b))
+    depths, touched, forces = [], [], []
+
+    class Watch(Sensor):
+        columns = ()
+
+        def read(self, session, out):
+            depths.append(session.tissue.elements.x0.copy())
+            touched.append(session.tissue.in_contact.copy())
+            forces.append(session.tissue.elements.force.copy())
+
+    path = ContactPath.press(history, spec.patch_center, 5e-4, h)
+    session.run(KinematicDriver(path), sensors=[Watch()])
+    x, free = np.array(depths[-100:]), np.array(touched[-100:]) == 0
+    free = free[1:] & free[:-1]  # free over the step
+    assert free.sum() > 0.9 * free.size and np.abs(x[0][free[0]]).max() > 1e-6
+    peak = np.abs(np.array(forces)).max()
+    assert np.abs(np.array(forces[-99:])[free]).max() <= 1e-9 * peak  # free: no force
+    ratio = b / (b + k * h)
+    assert np.allclose(x[1:][free], (x[:-1] * ratio)[free], rtol=1e-9, atol=1e-18)  # 8.9e-13
+
+
+def test_an_overflowing_tissue_on_the_layer_fails_loudly():
+    """A spring law far beyond its validity overflows at the first pressed step: the layer
+    reports it as such (never a NaN force)."""
+    absurd = library.get("beef-liver-nonlinear-specific").specific_params().replace(kappa0=1e6)
+    grid = GridSpec(8, 8, 0.02 / 8, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
+    with pytest.raises(ModelValidityError, match="outside the model's validity"):
+        palpate(Palpation(spec, absurd, protocols.ramp_hold(2e-3, 1e-2, 0.01, 1e-3)))

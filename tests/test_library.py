@@ -157,7 +157,7 @@ def test_a_depth_or_hold_typed_as_printed_is_within_the_range():
 )
 def test_a_refused_depth_always_prints_beyond_its_bound(mantissa, exponent, excess):
     """Messages print 4 significant digits: whatever is refused must read deeper."""
-    from tissuesim.cli.common import _violation
+    from tissuesim.jobs.validity import _violation
 
     bound = mantissa * 10.0**exponent  # [m], 1 um to 1 m
     found = library.Validity(depth_m=bound).violations("file", bound * (1 + excess))

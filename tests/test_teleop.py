@@ -195,3 +195,23 @@ def test_the_polytopic_model_renders_what_the_element_engine_computes(name):
     f_tp = np.array([tp.step(x, 1e-3 if i else 0.0) for i, x in enumerate(depth)])
     f_el = np.array([engine.step(x, 1e-3 if i else 0.0) for i, x in enumerate(depth)])
     assert np.max(np.abs(f_tp - f_el)) <= 0.01 * f_el.max()  # achieved 0.3 % (sample 3)
+
+
+def test_a_run_without_a_hold_is_not_judged_and_its_swing_does_not_exist():
+    """An external master that never touched: no hold, so ``stable`` is None and the swing
+    NaN (it does not exist; inf would say a hold without force)."""
+
+    class StillMaster:  # an external master (no phases) that never moves
+        travel = rate = x = y = 0.0
+        has_phases = False
+
+        def step(self, push, fx=0.0, fy=0.0):
+            pass
+
+    loop = Setup(BREAST, duration=0.3).loop(StillMaster())
+    from tissuesim.teleop.loop import run_lumped
+
+    run_lumped(loop, BREAST, stop_when_done=False)
+    r = assess(loop)
+    assert r.stable is None and r.judged_s == 0.0
+    assert math.isnan(r.swing) and math.isnan(r.chatter) and math.isnan(r.hold_force)

@@ -1,6 +1,8 @@
 """The UDP bridge: a real localhost client palpates through it, the watchdog halts the
 arm, and hostile packets are refused and counted (docs/teleop.md)."""
 
+import math
+import select
 import socket
 import struct
 import threading
@@ -9,7 +11,7 @@ import zlib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from tissuesim import library
@@ -18,15 +20,27 @@ from tissuesim.drivers.teleop import CRTKDriver
 from tissuesim.session import Session
 from tissuesim.teleop.bridge import (
     REASONS,
+    RESYNC,
+    SEQ_WINDOW,
     Bridge,
     BridgeClient,
     BridgeLimits,
     PSMBridge,
     UDPMaster,
+    seq_ahead,
 )
 from tissuesim.teleop.experiment import Setup, scene_spec
+from tissuesim.teleop.limits import WORKSPACE_BOX, SlaveLimits
 from tissuesim.teleop.loop import run_lumped
-from tissuesim.teleop.packets import COMMAND_SIZE, KINDS, decode_command, encode_command
+from tissuesim.teleop.packets import (
+    COMMAND_SIZE,
+    FLAG_DROPPED,
+    FLAG_LIMITED,
+    KINDS,
+    decode_command,
+    decode_state,
+    encode_command,
+)
 
 LIVER = library.get("beef-liver-nonlinear").model_params()
 JOIN = 20.0  # [s] longest wait for a client thread
@@ -43,7 +57,25 @@ def _times(seconds: float) -> np.ndarray:
 
 def _accounted(bridge: Bridge) -> bool:
     c = bridge.counts
-    return c["received"] == bridge.rejected + c["accepted"] + c["superseded"]
+    return c["received"] == bridge.rejected + c["accepted"] + c["superseded"] + c["dropped"]
+
+
+WAIT = 5.0  # [s] longest wait for a datagram on the loopback (generous: a loaded machine)
+
+
+def _readable(sock: socket.socket) -> bool:
+    """Wait (at most WAIT) until ``sock`` has a datagram."""
+    return bool(select.select([sock], [], [], WAIT)[0])
+
+
+def _one(bridge: Bridge, send) -> bool:
+    """``send()`` one datagram and let the bridge judge it; whether it was accepted."""
+    before = bridge.counts["received"]
+    send()
+    assert _readable(bridge.sock)
+    accepted = bridge.receive(lambda cmd: True) is not None
+    assert bridge.counts["received"] == before + 1
+    return accepted
 
 
 # ----------------------------------------------------------------- palpation
@@ -316,3 +348,213 @@ def test_bridge_limits_refuse_nonsense():
         BridgeLimits(watchdog=0.0)
     with pytest.raises(ParameterError, match="port"):
         BridgeLimits(port=70000)
+
+
+# ------------------------------------------------------------ sequence numbers
+HOLD = (0.0,) * 6
+
+
+def test_sequence_numbers_wrap_around():
+    with Bridge(BridgeLimits(realtime=False)) as bridge, BridgeClient(bridge.address) as c:
+        c.seq = 2**32 - 4  # the next ones: 2^32 - 3 .. 2^32 - 1, then 0, 1
+        assert all(_one(bridge, lambda: c.send("hold")) for _ in range(5))
+        assert bridge.last_seq == 1 and bridge.counts["stale"] == bridge.counts["jump"] == 0
+    assert seq_ahead(0, 2**32 - 1) == 1 and seq_ahead(2**32 - 1, 5) == -6
+
+
+@pytest.mark.parametrize(
+    ("jump", "refused"),
+    [(-6, 0), (SEQ_WINDOW, RESYNC - 1), (SEQ_WINDOW + 1, 0), (2**31 - 1, 0)],
+    ids=["behind: seq 2^32-1", "ahead inside the window", "just beyond it", "half the range"],
+)
+def test_no_single_packet_locks_the_client_out(jump, refused):
+    """A hostile packet from the client's own address with a sequence number ``jump`` ahead
+    of the client's: the client loses at most RESYNC - 1 packets, then is followed again."""
+    with Bridge(BridgeLimits(realtime=False)) as bridge, BridgeClient(bridge.address) as c:
+        assert all(_one(bridge, lambda: c.send("hold")) for _ in range(5))
+        hostile = encode_command("hold", (c.seq + jump) % 2**32, HOLD)
+        _one(bridge, lambda: c.send_raw(hostile))
+        mine = [_one(bridge, lambda: c.send("hold")) for _ in range(8)]
+        assert mine == [False] * refused + [True] * (8 - refused)
+        assert bridge.last_seq == c.seq and bridge.counts["resynced"] == (refused > 0)
+
+
+def test_replayed_packets_never_restart_the_sequence():
+    with Bridge(BridgeLimits(realtime=False)) as bridge, BridgeClient(bridge.address) as c:
+        for _ in range(3):
+            _one(bridge, lambda: c.send("hold"))
+        old = encode_command("hold", 2, HOLD)
+        assert not any(_one(bridge, lambda: c.send_raw(old)) for _ in range(2 * RESYNC))
+        assert bridge.counts["stale"] == 2 * RESYNC and bridge.counts["resynced"] == 0
+
+
+# ------------------------------------------------------------------ the halt
+class Ticks:
+    """A clock that advances one tick per call of :meth:`tick` (the watchdog's, in tests)."""
+
+    def __init__(self, dt: float = 1e-3):
+        self.now, self.dt = 0.0, dt
+
+    def __call__(self) -> float:
+        return self.now
+
+    def tick(self) -> None:
+        self.now += self.dt
+
+
+def test_the_watchdog_halt_is_sent_and_the_client_resumes_with_a_new_sequence():
+    clock = Ticks()
+    setup = Setup(LIVER)
+    limits = BridgeLimits(realtime=False, watchdog=0.05)
+    with Bridge(limits, clock=clock) as bridge, BridgeClient(bridge.address, WAIT) as c:
+        master = UDPMaster(bridge, setup.device, setup.dt)
+
+        def tick(send: bool):
+            if send:
+                c.send("master", (0.0, 0.0, -0.01, 0.0, 0.0, 0.0))
+                assert _readable(bridge.sock)
+            clock.tick()
+            master.step(0.0)
+            return c.state()  # every tick a state packet, halted or not
+
+        following = [tick(True) for _ in range(10)]
+        silent = [tick(False) for _ in range(100)]
+        c.seq = 0  # the client restarts its sequence
+        back = [tick(True) for _ in range(3)]
+        me = c.sock.getsockname()
+    assert None not in following + silent + back  # the stream never stopped
+    assert [s.state for s in following] == ["following"] * 10
+    states = [s.state for s in silent]
+    first = states.index("halted")
+    assert 49 <= first <= 51  # [ticks] the first check after 50 ms of silence
+    assert states[first:] == ["halted"] * (100 - first)
+    assert [s.state for s in back] == ["following"] * 3 and [s.ack for s in back] == [1, 2, 3]
+    assert bridge.counts["watchdog_halts"] == 1 and bridge.counts["resumed"] == 1
+    assert len(master.halts) == 1 and bridge.peer == me
+
+
+def test_while_halted_a_restarted_client_may_take_over():
+    clock = Ticks()
+    with (
+        Bridge(BridgeLimits(realtime=False, watchdog=0.01), clock=clock) as bridge,
+        BridgeClient(bridge.address) as old,
+        BridgeClient(bridge.address) as new,
+    ):
+        assert _one(bridge, lambda: old.send("hold"))
+        assert not _one(bridge, lambda: new.send("hold"))  # paired: foreign
+        clock.now = 1.0
+        assert bridge.check_watchdog()
+        assert _one(bridge, lambda: new.send("hold"))  # halted: it takes over
+        assert bridge.peer == new.sock.getsockname() and not bridge.halted
+
+
+# ------------------------------------------------------------------ the flood
+def test_a_flood_is_read_within_the_tick_budget_and_the_rest_dropped_and_counted():
+    limits = BridgeLimits(realtime=False, read_limit=32, drop_limit=64)
+    with (
+        Bridge(limits) as bridge,
+        BridgeClient(bridge.address, WAIT) as c,
+    ):
+        for i in range(400):
+            c.send_raw(bytes([i % 256]) * 10)
+        assert _readable(bridge.sock)
+        bridge.receive(lambda cmd: True)
+        c_ = bridge.counts
+        assert c_["received"] - c_["dropped"] == 32  # judged: the budget, no more
+        assert 0 < c_["dropped"] <= 64 and c_["size"] == 32
+        assert _accounted(bridge)
+        bridge.send(0.0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 6, to=c.sock.getsockname())
+        state = c.state()
+        assert state.flags & FLAG_DROPPED and bridge.flags == 0  # said once, then cleared
+
+
+# ---------------------------------------------------------- fuzz, master mode
+BREAST = library.get("phase2-15-chicken-breast")
+MEASURED = BREAST.validity.depth_m
+handle = st.floats(-0.3, 0.3)  # [m] the device's travel is 0.25: some beyond it
+master_packet = st.one_of(
+    packet,
+    st.builds(
+        lambda seq, z, rest: encode_command("master", seq, (0.0, 0.0, z, *rest)),
+        st.integers(0, 2**32 - 1),
+        handle,
+        st.sampled_from([(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)]),
+    ),
+)
+
+
+FELT = 0.3  # [N] a low felt-force limit, so that the fuzz reaches it (the CLI's: 5 N)
+OVERSHOOT = 3e-5  # [m] the servo running past the limit (the stop from 50 mm/s it avoids: 0.23 mm)
+
+
+@settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.tuples(st.integers(1, 300), st.integers(1, 200), handle), min_size=1, max_size=6),
+    st.lists(st.tuples(st.integers(1, 300), master_packet), max_size=40),
+    st.sampled_from([(MEASURED, math.inf), (MEASURED, FELT), (WORKSPACE_BOX[2], math.inf)]),
+)
+def test_no_packet_raises_takes_the_slave_beyond_its_limits_or_stops_the_state_stream(
+    presses, noise, bounds
+):
+    """An external master over the wire format: a client streaming handle positions (each
+    press held for a while, any position up to beyond the travel, with gaps that trip the
+    watchdog) and, from its own address, hostile datagrams."""
+    clock = Ticks()
+    depth, felt = bounds
+    limits = SlaveLimits(depth=depth, force=felt)
+    setup = Setup(BREAST.model_params(), duration=0.3, limits=limits)
+    by_tick: dict[int, list[bytes]] = {}
+    handle_at = {}
+    for k0, n, z in presses:
+        handle_at.update({k: z for k in range(k0, k0 + n)})
+    for seq, k in enumerate(sorted(handle_at), start=1):
+        z = handle_at[k]
+        by_tick.setdefault(k, []).append(encode_command("master", seq, (0.0, 0.0, z, 0, 0, 0)))
+    for k, data in noise:
+        by_tick.setdefault(k, []).append(data)
+    states = []
+    with (
+        Bridge(BridgeLimits(realtime=False, watchdog=0.02), clock=clock) as bridge,
+        BridgeClient(bridge.address, WAIT) as c,
+    ):
+        master = UDPMaster(bridge, setup.device, setup.dt)
+        step = master.step
+        paired_at = []
+
+        def stepped(push, fx=0.0, fy=0.0):
+            k = master.k + 1
+            for data in by_tick.get(k, []):
+                c.send_raw(data)
+            if k in by_tick:
+                assert _readable(bridge.sock)
+            clock.tick()
+            step(push, fx, fy)
+            if bridge.connected:
+                paired_at.append(k)
+                states.append(decode_state(c.sock.recv(2048)))
+
+        master.step = stepped
+        loop = setup.loop(master)
+        trace = run_lumped(loop, setup.tissue, stop_when_done=False)
+        assert _accounted(bridge)
+    # the slave is never sent beyond the depth limit, nor out of the box; the arm runs past
+    # it by its servo's lag at most, small as the target slows down before the limit
+    command, force = trace["slave_command_m"], trace["slave_force_N"]
+    assert command.max() <= depth
+    assert trace["slave_depth_m"].max() <= depth + OVERSHOOT
+    assert command.min() >= -WORKSPACE_BOX[3]
+    # and never pressed deeper once it measured the felt-force limit
+    k = np.flatnonzero(force[:-1] >= felt) + 1
+    assert np.all(command[k] <= command[k - 1])
+    # the state stream: one packet every tick from the pairing on, whatever came
+    if paired_at:
+        assert len(states) == setup.steps - paired_at[0] + 1 == bridge.counts["states_sent"]
+        assert None not in states
+        halted = [s.state == "halted" for s in states]
+        assert sum(halted) >= bridge.counts["watchdog_halts"]
+    for name, n in (*loop.guard.counts.items(), *bridge.counts.items()):
+        if n and name in ("depth_limited", "force_limited", "watchdog_halts", "resynced"):
+            event(name)  # what the examples reached (--hypothesis-show-statistics)
+    limited = sum(loop.guard.counts.values())
+    if limited:
+        assert any(s.flags & FLAG_LIMITED for s in states)

@@ -150,19 +150,27 @@ def test_lowest_points_of_a_tilted_cylinder_against_a_search(rng):
 
 def test_a_small_sphere_pressed_past_its_radius_meets_the_tissue_with_its_stem():
     """A 1 mm ball on its 2 mm stem, pressed 1.5 mm: the stem's end, 1 mm above the ball's
-    tip, presses every node within 2 mm of the axis 0.5 mm deep at least."""
+    tip, presses every node within 2 mm of the axis 0.5 mm deep at least, none beyond
+    the cells its rim crosses, and a linear bed pushes back with ``k`` times the volume
+    the ball and the stem's end displace (``int max(0.5 mm, ball depth) dA`` over the
+    disc)."""
     from tissuesim import protocols, scene
     from tissuesim.indenters import Indenter
     from tissuesim.palpation import Palpation, palpate
 
-    grid = GridSpec(16, 16, 0.016 / 16)
-    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 1e-3), grid=grid)
-    history = protocols.ramp_hold(1.5e-3, 1e-3, 0.05, 1e-3)
-    rec = palpate(Palpation(spec, KelvinVoigt(k=5e5, b=1e-6), history, frames_every=10))
+    k, R, d, stem = 5e5, 1e-3, 1.5e-3, 2e-3
+    grid = GridSpec(32, 32, 0.016 / 32)
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", R), grid=grid)
+    history = protocols.ramp_hold(d, 1e-3, 0.05, 1e-3)
+    rec = palpate(Palpation(spec, KelvinVoigt(k=k, b=1e-6), history, frames_every=10))
     r = np.hypot(*grid.node_xy().T)
     depth = rec.frames[-1]
-    assert np.all(depth[r < 0.002 * 0.998] >= 0.5e-3 - 1e-12)
-    assert np.all(depth[r > 0.002 / math.cos(math.pi / 48) + 1e-9] == 0.0)
+    assert np.all(depth[r < stem * 0.998] >= d - R - 1e-12)
+    assert np.all(depth[r > stem + grid.cell / math.sqrt(2) + 1e-9] == 0.0)
+    rho = np.linspace(0.0, stem, 20001)
+    ball = d - (R - np.sqrt(np.maximum(R * R - rho * rho, 0.0)))
+    volume = np.trapezoid(np.where(rho < R, np.maximum(ball, d - R), d - R) * 2 * np.pi * rho, rho)
+    assert rec["force_N"][-1] == pytest.approx(k * volume, rel=0.01)  # achieved 0.15 %
 
 
 def test_lowest_points_of_a_sphere():

@@ -30,7 +30,7 @@ def test_every_unit_converts_as_pint_says(dim, unit):
 def test_no_unit_starts_with_a_digit():
     """A unit that starts with a digit would run into the number ('2.51/m': 2.5 per metre,
     or 2.51?): the table has none, so '2.51/m' is 2.51 per metre and '2.5 1/m' an error."""
-    assert not [u for units in _UNITS.values() for u in units if u[0].isdigit()]
+    assert not [u for units in _UNITS.values() for u in units if u[:1].isdigit()]
     assert parse_quantity("2.51/m", "inverse_length") == 2.51
     with pytest.raises(UnitError, match="not an inverse length unit"):
         parse_quantity("2.5 1/m", "inverse_length")
@@ -84,13 +84,34 @@ def test_errors_name_the_quantity_and_the_accepted_units():
 @pytest.mark.parametrize(
     ("name", "dim"),
     [("kappa2", "inverse_length"), ("kappa", "inverse_length"), ("k0", "stiffness"),
-     ("k", "stiffness"), ("b1", "damping"), ("delta", "length")],
+     ("k", "stiffness"), ("b1", "damping"), ("delta", "length"), ("A", "force"),
+     ("B", "inverse_length"), ("g2", "dimensionless"), ("tau3", "time"), ("c", "stiffness"),
+     ("alpha", "dimensionless"), ("C", "dimensionless")],
 )  # fmt: skip
 def test_parameter_dimension(name, dim):
     assert parameter_dimension(name) == dim
 
 
-@pytest.mark.parametrize("name", ["kappa_1", "kb", "x0", "deltas", "K0"])
+@pytest.mark.parametrize("name", ["kappa_1", "kb", "x0", "deltas", "K0", "g0x", "alphas"])
 def test_unknown_parameter_names_are_refused(name):
     with pytest.raises(UnitError, match="unknown quantity"):
         parameter_dimension(name)
+
+
+def test_a_dimensionless_parameter_takes_a_bare_number_and_only_that():
+    """Fractions and exponents have no unit to confuse: '0.3' is 0.3; '0.3N' is refused."""
+    assert parse_quantity("0.3", "dimensionless") == 0.3
+    with pytest.raises(UnitError, match=r"not a dimensionless unit \(accepted: a bare number\)"):
+        parse_quantity("0.3N", "dimensionless")
+    with pytest.raises(UnitError, match="has no unit"):
+        parse_quantity("0.3", "stiffness")
+
+
+def test_every_registered_model_parameter_has_a_unit():
+    """Every fitted parameter name of every model has a dimension (simulate --param and
+    fit's unit column read it from the one table)."""
+    from tissuesim.rheology import MODELS
+
+    for cls in MODELS.values():
+        for name in cls.parameter_names():
+            assert si_unit(parameter_dimension(name)) is not None, (cls.name, name)

@@ -61,3 +61,27 @@ def test_a_linear_model_predicts_the_other_rates_badly():
 def test_one_curve_is_refused():
     with pytest.raises(ParameterError, match="at least two"):
         leave_one_out("kelvin", [fit.prepare(thinned(30)[0])])
+
+
+def test_the_power_law_set_is_the_quadrature_of_its_law():
+    """tests/data/synthetic-multirate/power-law: the truth column at 20 samples per file
+    against the script's convolution, recomputed; and its law has the limit it must have
+    (g_inf = 1: no relaxation, F = sigma_e(x))."""
+    import importlib.util
+
+    script = Path(__file__).parent.parent / "scripts" / "make_multirate_data.py"
+    spec = importlib.util.spec_from_file_location("make_multirate_data", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for ramp in mod.RAMPS_S:
+        data = np.loadtxt(
+            DATA / "power-law" / f"ramp-hold-{ramp:g}s.csv", delimiter=",", skiprows=1
+        )
+        rows = data[:: data.shape[0] // 20]
+        f = mod.power_law_force(rows[:, 0], mod.DEPTH_M, ramp, mod.POWER_LAW)
+        assert np.max(np.abs(f - rows[:, 3])) < 1e-15  # achieved 0 (the same computation)
+    t = np.linspace(0.0, 3.0, 31)
+    elastic = {**mod.POWER_LAW, "g_inf": 1.0}
+    f = mod.power_law_force(t, 3e-3, 1.0, elastic)
+    exact = elastic["A"] * np.expm1(elastic["B"] * np.minimum(t, 1.0) * 3e-3)
+    assert np.max(np.abs(f - exact)) < 1e-12  # achieved 2.8e-17

@@ -12,6 +12,10 @@ reaction (the sum of the element forces, Eq. 4.17), the contact force on the
 indenter, and the arm-side F/T sensor at the indenter's attachment (tared at
 rest). With the quasi-static tissue (the default) the first two are one
 force; at rest all three agree.
+
+:class:`Palpation` is the run itself, on parameters the caller vouches for (specific, per
+m^2); :class:`tissuesim.jobs.palpate.PalpationJob` is the checked job built from library
+entries (what ``tissuesim palpate`` runs).
 """
 
 from collections.abc import Callable

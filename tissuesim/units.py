@@ -32,25 +32,35 @@ _UNITS: dict[str, dict[str, float]] = {
     # no "1/m" spelling: a unit starting with a digit would run into the number
     # ("2.51/m": 2.5 per metre or 2.51?)
     "inverse_length": {"/m": 1.0, "/mm": 1e3},
+    # fractions and exponents: a bare number is unambiguous here, and the only spelling
+    "dimensionless": {"": 1.0},
 }
 
 _SI_NAME = {
     "length": "m", "angle": "rad", "time": "s", "rate": "m/s", "force": "N", "area": "m2",
     "frequency": "Hz",
-    "stiffness": "N/m", "damping": "Ns/m", "inverse_length": "1/m",
+    "stiffness": "N/m", "damping": "Ns/m", "inverse_length": "1/m", "dimensionless": "",
 }  # fmt: skip
+
+_PARAMETER_DIMENSIONS = (
+    (r"kappa[0-9]*", "inverse_length"),  # exponents of the exponential springs
+    (r"k[0-9]*|c", "stiffness"),  # springs; c: a spring-pot's, at the reference time 1 s
+    (r"b[0-9]*", "damping"),
+    (r"delta", "length"),  # engagement depth
+    (r"A", "force"),  # QLV's elastic force scale
+    (r"B", "inverse_length"),  # QLV's elastic exponent
+    (r"tau[0-9]*", "time"),  # relaxation times (Prony terms, Fung's spectrum bounds)
+    (r"g[0-9]+|alpha|C", "dimensionless"),  # Prony fractions, spring-pot order, Fung's C
+)
+"""Model-parameter name -> dimension: the one table (the CLI, the library and the fit
+read their units from it)."""
 
 
 def parameter_dimension(name: str) -> str:
-    """Dimension of a model parameter from its name (k*, b*, kappa*, delta)."""
-    if re.fullmatch(r"kappa[0-9]*", name):
-        return "inverse_length"
-    if re.fullmatch(r"k[0-9]*", name):
-        return "stiffness"
-    if re.fullmatch(r"b[0-9]*", name):
-        return "damping"
-    if name == "delta":
-        return "length"
+    """Dimension of a model parameter from its name (:data:`_PARAMETER_DIMENSIONS`)."""
+    for pattern, dimension in _PARAMETER_DIMENSIONS:
+        if re.fullmatch(pattern, name):
+            return dimension
     raise UnitError(f"parameter {name!r}: unknown quantity")
 
 
@@ -62,7 +72,8 @@ def parse_quantity(text: str, dimension: str, name: str = "quantity") -> float:
 
     Args:
         text: number immediately followed by a unit, e.g. ``"0.5N"``.
-        dimension: one of ``length, time, rate, force, area, frequency``.
+        dimension: a key of ``_UNITS`` (``length, time, rate, force, area, ...``;
+            ``dimensionless`` takes a bare number).
         name: what the quantity is, used in the error message.
 
     Returns:
@@ -76,7 +87,7 @@ def parse_quantity(text: str, dimension: str, name: str = "quantity") -> float:
     if match is None:
         raise UnitError(f"{name}: cannot read {text!r} as a number with a unit")
     number, unit = match.groups()
-    if not unit:
+    if not unit and "" not in units:
         raise UnitError(
             f"{name}: {text!r} has no unit; write e.g. {text}{next(iter(units))} "
             f"(accepted: {', '.join(units)})"
@@ -85,7 +96,8 @@ def parse_quantity(text: str, dimension: str, name: str = "quantity") -> float:
         kind = dimension.replace("_", " ")
         article = "an" if kind[0] in "aeiou" else "a"
         raise UnitError(
-            f"{name}: unit {unit!r} is not {article} {kind} unit (accepted: {', '.join(units)})"
+            f"{name}: unit {unit!r} is not {article} {kind} unit "
+            f"(accepted: {', '.join(u or 'a bare number' for u in units)})"
         )
     value = float(number) * units[unit]
     if not math.isfinite(value):

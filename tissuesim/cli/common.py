@@ -1,33 +1,30 @@
-"""Command-line pieces shared by the subcommands: protocol options, the measured range of a
-tissue, and the output options (declared once here, checked before any work)."""
+"""Command-line pieces shared by the subcommands: protocol options, the output options
+(declared once here, checked before any work) and the run's warnings; the measured-range
+and sample-budget rules are the jobs' (:mod:`tissuesim.jobs`), re-exported here."""
 
 import contextlib
-import math
 import os
-import re
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from tissuesim import protocols, rerun_log
-from tissuesim.errors import OptionError, OutputError, ProtocolError, UnitError, ValidityError
-from tissuesim.io import (
-    Transaction,
-    check_folder,
-    check_output,
-    check_stop,
-    is_stream,
-    read_curve,
-)
-from tissuesim.library import Entry, Violation
+from tissuesim import rerun_log
+from tissuesim.errors import OptionError, OutputError, ProtocolError
+from tissuesim.io import Transaction, check_folder, check_output, check_stop, is_stream
+
+# the job's rules, owned by tissuesim.jobs; re-exported for the commands that use them
+from tissuesim.jobs.protocol import MAX_SAMPLES as MAX_SAMPLES
+from tissuesim.jobs.protocol import Protocol as Protocol
+from tissuesim.jobs.protocol import check_samples as check_samples
+from tissuesim.jobs.protocol import read_history as read_history
+from tissuesim.jobs.validity import check_range as check_range
+from tissuesim.jobs.validity import describe_range as describe_range
+from tissuesim.jobs.validity import range_violations as range_violations
 from tissuesim.units import parameter_dimension, parse_quantity, si_unit
 
 DEFAULT_DIR = Path("tissuesim-out")
 """Folder of the default outputs, created only when a default path is used."""
-
-MAX_SAMPLES = 2_000_000
-"""Largest recorded history [samples] (33 min at 1 ms; a 3-column CSV of about 150 MB)."""
 
 PLOT_SUFFIXES = (".png",)
 
@@ -78,59 +75,6 @@ def add_protocol_args(p, hold: str, kinds: tuple[str, ...], dt: bool = True) -> 
     p.set_defaults(default_hold=hold)
 
 
-@dataclass(frozen=True)
-class Protocol:
-    """A protocol as the options give it, SI, checked but not yet sampled.
-
-    Attributes:
-        kind: step, ramp, ramp-hold, cycle or file.
-        depth: [m]; rate: [m/s]; hold: [s]; cycles: count (None where not used).
-        file: history file (file protocol).
-    """
-
-    kind: str
-    depth: float | None = None
-    rate: float | None = None
-    hold: float | None = None
-    cycles: int | None = None
-    file: str | None = None
-
-    @property
-    def duration(self) -> float:
-        """[s], known before sampling (a file: 0 until it is read)."""
-        if self.kind == "file":
-            return 0.0
-        ramp = self.depth / self.rate if self.rate else 0.0  # a step has no ramp
-        hold = self.hold or 0.0
-        return self.cycles * (2 * ramp + hold) + hold if self.kind == "cycle" else ramp + hold
-
-    @property
-    def corners(self) -> int:
-        """Corner points of the depth path, a bound on its samples whatever the period."""
-        return 4 * (self.cycles or 0) + 4
-
-    def history(self, dt: float | None = None) -> protocols.History:
-        """The protocol sampled every ``dt`` [s] (a file keeps its own samples)."""
-        if self.kind == "file":
-            return read_history(self.file)
-        if self.kind == "step":
-            return protocols.ideal_step(self.depth, self.hold, dt)
-        if self.kind == "cycle":
-            return protocols.cycles(self.depth, self.rate, self.cycles, dt, self.hold)
-        return protocols.ramp_hold(self.depth, self.rate, self.hold or 0.0, dt)
-
-
-def read_history(path: str) -> protocols.History:
-    """The depth history of a file in either format :func:`tissuesim.io.read_curve` reads
-    (an SI CSV or a testing-machine export, its force column ignored), times from its
-    first sample [s], depths [m]."""
-    curve = read_curve(path, require_force=False)
-    return protocols.from_samples(
-        curve.t - curve.t[0], curve.x, {"protocol": "file", "file": str(path),
-                                        "rows": int(curve.t.size)}
-    )  # fmt: skip
-
-
 def protocol(args) -> Protocol:
     """The protocol the options describe; an option the protocol does not read is an error."""
     kind = args.protocol or DEFAULTS["protocol"]
@@ -176,60 +120,6 @@ def sample_period(args) -> float:
     return dt
 
 
-def check_samples(duration: float, dt: float, corners: int, hint: str) -> None:
-    """Refuse, before anything is allocated, a history of more than ``MAX_SAMPLES``.
-
-    Args:
-        duration: [s]; dt: sample period [s]; corners: of the depth path (samples
-            whatever ``dt``); hint: what the user can change.
-    """
-    samples = duration / dt + corners
-    if not (math.isfinite(samples) and samples <= MAX_SAMPLES):
-        raise ValidityError(
-            f"the protocol lasts {duration:.4g} s, {samples:.3g} samples at {_g(dt, 1e3)} ms: "
-            f"more than the {MAX_SAMPLES:.3g} tissuesim records in one run ({hint})"
-        )
-
-
-# ---------------------------------------------------------- measured range
-def check_range(
-    command: str, entry: Entry | None, p: Protocol, depth: float, force: bool,
-    thickness: float | None,
-) -> str:  # fmt: skip
-    """Refuse a job beyond the tissue's thickness, and one outside the range ``entry`` was
-    measured over unless ``force``.
-
-    Args:
-        depth: deepest indentation of the job [m]; thickness: of the tissue [m] (None:
-            unknown).
-
-    Returns:
-        The warning line to print when the forced run starts ("" when inside the range).
-    """
-    if thickness is not None and depth >= thickness:
-        raise ValidityError(
-            f"depth {_g(depth, 1e3)} mm is at or beyond the tissue's {_g(thickness, 1e3)} mm "
-            "thickness: no tissue is left to compress (--force does not override this)"
-        )
-    if entry is None or entry.validity is None:
-        return ""
-    v = entry.validity
-    found = v.violations(p.kind, depth, p.rate, p.hold)  # a cycle's dwell is a hold too
-    if not found:
-        return ""
-    what = "; ".join(_violation(x) for x in found)
-    if not force:
-        where = v.source.split(":")[0].split(" (")[0]
-        raise ValidityError(
-            f"{what}: tissue {entry.name!r} was measured over {describe_range(v)} ({where}); "
-            "use --force to run it anyway"
-        )
-    return (
-        f"tissuesim {command}: warning: {what}: outside the range {entry.name!r} was measured "
-        f"over ({describe_range(v)}), run anyway (--force)"
-    )
-
-
 def streamer(log: rerun_log.Recorder):
     """The ``stream`` callback of a run that logs to ``log``: it checks for a stop signal
     first, because one swallowed inside native code (MuJoCo, numba) only surfaces here,
@@ -253,72 +143,12 @@ def warn(line: str) -> None:
         print(line, file=sys.stderr)
 
 
-def range_violations(entry: Entry | None, p: Protocol, depth: float) -> list[str]:
-    """The violations :func:`check_range` reports, as text (for a JSON summary)."""
-    if entry is None or entry.validity is None:
-        return []
-    return [_violation(x) for x in entry.validity.violations(p.kind, depth, p.rate, p.hold)]
-
-
-def _violation(x: Violation) -> str:
-    if x.quantity == "depth":
-        return f"depth {_g(x.value, 1e3)} mm is beyond the {_g(x.high, 1e3)} mm measured"
-    if x.quantity == "hold":
-        return f"hold {x.value:g} s is longer than the {x.high:g} s measured"
-    if x.quantity == "step":
-        return "an ideal step was not measured (the set comes from finite-rate loadings)"
-    unit, factor = _rate_unit(x.low, x.high)
-    return f"rate {_g(x.value, factor)} {unit} is outside the measured {_rates(x.low, x.high)}"
-
-
-def describe_range(v) -> str:
-    """A measured range in words, e.g. "depths up to 4 mm, rates 20 to 750 mm/min"."""
-    parts = [f"depths up to {_g(v.depth_m, 1e3)} mm", f"rates {_rates(*v.rate_m_s)}"]
-    if v.hold_s is not None:
-        parts.append(f"holds up to {v.hold_s:g} s" if v.hold_s > 0 else "no hold")
-    if v.ideal_step:
-        parts.append("ideal steps")
-    return ", ".join(parts)
-
-
-def _rate_unit(lo: float | None, hi: float | None) -> tuple[str, float]:
-    """mm/min for ranges that start below 1 mm/s and stay within 1000 mm/min, else mm/s:
-    (unit, factor from m/s)."""
-    known = [v for v in (lo, hi) if v is not None] or [0.0]
-    slow = min(known) < 1e-3 and max(known) * 6e4 <= 1000
-    return ("mm/min", 6e4) if slow else ("mm/s", 1e3)
-
-
-def _rates(lo: float | None, hi: float | None) -> str:
-    unit, f = _rate_unit(lo, hi)
-    if lo is None and hi is None:
-        return "of any value"
-    if lo is None:
-        return f"up to {_g(hi, f)} {unit}"
-    if hi is None:
-        return f"from {_g(lo, f)} {unit}"
-    return f"{_g(lo, f)} to {_g(hi, f)} {unit}"
-
-
-def _g(value: float, factor: float) -> str:
-    return f"{value * factor:.4g}"
-
-
 # --------------------------------------------------------------- parameters
-_OTHER_UNITS = {r"A": "N", r"B": "1/m", r"g[0-9]+": "", r"tau[0-9]+": "s"}
-"""SI units of the parameters outside units.parameter_dimension's naming (QLV's elastic
-force scale and exponent, Prony fractions and time constants)."""
-
-
 def param_unit(name: str, per_area: bool = False) -> str:
     """SI unit of a model parameter for people to read, e.g. ``N/m``, ``Ns/m``, ``1/m``;
     ``per_area``: of its specific value (Eq. 4.10), e.g. ``N/m/m^2`` (as 'tissuesim
     tissues' writes it)."""
-    try:
-        unit = si_unit(parameter_dimension(name))
-    except UnitError:
-        unit = next((u for pattern, u in _OTHER_UNITS.items() if re.fullmatch(pattern, name)),
-                    "")  # fmt: skip
+    unit = si_unit(parameter_dimension(name))
     return unit + "/m^2" if per_area else unit
 
 

@@ -1,17 +1,10 @@
 """``tissuesim control``: design the TP/LMI force controller and run grasp-hold-release cases."""
 
-import json
-
-import numpy as np
-
-from tissuesim import library, rerun_log
-from tissuesim.arm import MOCAP
+from tissuesim import rerun_log
 from tissuesim.cli import common
 from tissuesim.control import closed_loop
-from tissuesim.errors import ParameterError
-
-DELAY_SEARCH_MS = 200
-"""[ms] largest delay of the reference states the delay-margin search tries."""
+from tissuesim.io import dumps_json
+from tissuesim.jobs.control import DELAY_SEARCH_MS
 
 
 def add_parser(sub) -> None:
@@ -48,52 +41,15 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from tissuesim.control import pdc, qlpv, tp
+    from tissuesim.jobs.control import ForceControlJob
 
     outs = common.outputs(args)
-    entry = library.get(args.tissue)
-    plant = entry.model_params()
-    if plant.name != "nonlinear-wiechert":
-        raise ParameterError(
-            "tissue",
-            f"{entry.name!r} is a {plant.name} set; control needs a nonlinear-wiechert one",
-        )
+    job = ForceControlJob(args.tissue, args.case, args.design, args.scene)
     with outs.session() as tx:
-        published = entry.extra.get("control_c0_domain_N_per_m")  # thesis Table 5.1, if any
-        depth = entry.validity.depth_m if entry.validity else qlpv.DEFAULT_DOMAIN_DEPTH
-        domain = tuple(published) if published else qlpv.c0_domain(plant, depth)
-        model = tp.transform(qlpv.force_error_system, [domain])
-        vertices = [(S[:, :1], S[:, 1:]) for S in model.vertices()]
-        gains = pdc.design(vertices, lq=args.design == "lq")
-        grid = np.linspace(*domain, 2001)
-        radii = [
-            pdc.spectral_radius(
-                *_split(qlpv.force_error_system([c])), gains.gain(model.vertex_weights([c]))
-            )
-            for c in grid
-        ]
-        cases = closed_loop.CASES if args.case == "all" else (args.case,)
-        runs = [closed_loop.simulate(plant, model, gains, c) for c in cases]
-        scene_runs = _scene_runs(model, gains) if args.scene else []
-        margin = closed_loop.delay_margin(plant, model, gains, DELAY_SEARCH_MS)
-        report = {
-            "tissue": entry.name,
-            "c0_domain_N_per_m": list(domain),
-            "tp_exactness": tp.exactness(model, qlpv.force_error_system),
-            "vertices": [v.tolist() for v in model.vertices()],
-            "gains": gains.gains.ravel().tolist(),
-            "design": args.design,
-            "lq_bound": gains.gamma,
-            "lmi_solve_time_s": gains.solve_time_s,
-            "max_closed_loop_spectral_radius_on_grid": float(max(radii)),
-            "cases": {r.case: r.metrics for r in runs},
-            "delay_margin_ms": _margin(margin),
-            "scene": {r.case: r.metrics for r in scene_runs},
-        }
-        meta = {"tissue": entry.name, "gains": report["gains"],
-                "c0 domain": report["c0_domain_N_per_m"]}  # fmt: skip
-        with rerun_log.Recorder(outs.rerun, "control", meta, tx) as log:
-            for r in runs + scene_runs:
+        result = job.run()
+        runs = result.runs + result.scene_runs
+        with rerun_log.Recorder(outs.rerun, "control", result.metadata(), tx) as log:
+            for r in runs:
                 log.scalars(
                     r.t,
                     {
@@ -105,13 +61,14 @@ def run(args) -> int:
         if outs.plot is not None:
             from tissuesim.plotting import plot_force_control
 
-            plot_force_control(tx.reserve(outs.plot), runs + scene_runs)
+            plot_force_control(tx.reserve(outs.plot), runs)
+    report, margin = result.summary(), result.margin
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(dumps_json(report))
     else:
         rho = report["max_closed_loop_spectral_radius_on_grid"]
         print(f"gains {report['gains']}, largest closed-loop spectral radius {rho:.4f}")
-        for r in runs + scene_runs:
+        for r in runs:
             m = r.metrics
             if m["stable"]:
                 print(
@@ -129,35 +86,7 @@ def run(args) -> int:
     return 0
 
 
-def _margin(margin: int | None) -> dict:
-    """The delay margin [ms] as explicit bounds (never null; see the command's help)."""
-    if margin is None:
-        return {"lower_bound": DELAY_SEARCH_MS, "searched_up_to": DELAY_SEARCH_MS}
-    return {"lower_bound": margin, "upper_bound": margin + 1, "searched_up_to": DELAY_SEARCH_MS}
-
-
-def _scene_runs(model, gains) -> list:
-    """The controller on the MuJoCo tissue (Table 4.6 set on a 20 x 20 mm patch)."""
-    from tissuesim.control.in_scene import control_in_scene
-    from tissuesim.indenters import Indenter
-    from tissuesim.scene import SceneSpec
-    from tissuesim.tissue import PATCH_SIDE, GridSpec
-
-    specific = library.get("beef-liver-nonlinear-specific").specific_params()
-    grid = GridSpec(8, 8, PATCH_SIDE / 8)
-    return [
-        control_in_scene(
-            SceneSpec(arm=arm, indenter=Indenter("flat", 0.03), grid=grid), specific, model, gains
-        )
-        for arm in ("psm", MOCAP)
-    ]
-
-
 def _steady(m: dict) -> str:
     if "steady_error_at_hold_fraction" not in m:
         return ""
     return f", steady error at hold {100 * m['steady_error_at_hold_fraction']:.2f} % of desired"
-
-
-def _split(S):
-    return S[:, :1], S[:, 1:]

@@ -140,11 +140,10 @@ def run(args) -> int:
         best = results[0]
         validation = None
         if args.validate:
-            from tissuesim.fit.validation import leave_one_out
+            from tissuesim.fit.validation import leave_one_out, rank
 
-            validation = sorted((leave_one_out(r.model.name, curves, optimizer=args.optimizer,
-                                               **fit_kw(r.model.name)) for r in results),
-                                key=lambda v: v.predictive_error)  # fmt: skip
+            validation = rank([leave_one_out(r.model.name, curves, optimizer=args.optimizer,
+                                             **fit_kw(r.model.name)) for r in results])  # fmt: skip
         if args.posterior:
             best.posterior = _posterior(fit, args, best, curves, corner, tx)
         meta = {"curves": [c.name for c in curves], "ideal_step": args.ideal_step,
@@ -187,6 +186,8 @@ def run(args) -> int:
         "plot": None if outs.plot is None else str(outs.plot),
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
     }
+    for line in best.hints.values():  # the best fit's undetermined parameters: what would pin them
+        common.warn(f"tissuesim fit: warning: {line}")
     if args.json:
         print(io.dumps_json(report))
     else:
@@ -207,9 +208,13 @@ def run(args) -> int:
         if validation is not None:
             for v in validation:
                 each = ", ".join(f"{100 * c.rmse_fraction_of_peak:.2f} %" for c in v.left_out)
-                print(f"leave-one-out {v.model}: predicted {each} of peak (mean "
-                      f"{100 * v.predictive_error:.2f} %)")  # fmt: skip
-            print(f"best by predictive error: {validation[0].model}")
+                largest = max(c.max_error_fraction_of_peak for c in v.left_out)
+                print(
+                    f"leave-one-out {v.model}: predicted {each} of peak (worst "
+                    f"{100 * v.worst_error:.2f} %, mean {100 * v.predictive_error:.2f} %; "
+                    f"largest error {100 * largest:.1f} %)"
+                )
+            print(f"best by predictive error (worst left-out curve): {validation[0].model}")
         if best.posterior is not None:
             ps = best.posterior
             state = "converged" if ps["converged"] else "NOT converged (run longer: --steps)"

@@ -1,33 +1,25 @@
 """``tissuesim scan``: palpate the patch point by point (or sliding), map its stiffness, find
 the inclusion."""
 
-import json
 import math
-import time
 from pathlib import Path
 
-import numpy as np
-
-from tissuesim import detection, library, rerun_log
+from tissuesim import detection, rerun_log
 from tissuesim.cli import common
-from tissuesim.cli.palpate import DEFAULT_GRID, DEFAULT_TISSUE, specific_tissue
-from tissuesim.errors import OptionError, OutputError, ParameterError, ValidityError
+from tissuesim.cli.palpate import DEFAULT_GRID
+from tissuesim.errors import OptionError, OutputError
 from tissuesim.indenters import KINDS, Indenter
-from tissuesim.io import check_output, is_stream, write_csv
-from tissuesim.tissue import PATCH_SIDE
+from tissuesim.io import check_output, dumps_json, is_stream, write_csv
+from tissuesim.jobs.scan import MODES, SENSORS
+from tissuesim.jobs.tissue import DEFAULT_TISSUE
 from tissuesim.units import parse_quantity
 
-MODES = ("raster", "sliding")
-SENSORS = ("thesis", "off")
 DEFAULTS = {"points": "9", "spacing": "1.5mm", "depth": "3mm", "rate": "750mm/min",
             "hold": "0.2s", "speed": "5mm/s",
             "sphere": "3mm", "flat": "2mm", "wedge": "30mm"}  # fmt: skip
 """The default scan: the one docs/inclusions.md and tests/test_detection.py measure."""
 
 DEFAULT_POINTS_TEXT = "9 (9 x 9)"
-
-MAX_SURFACE_VALUES = 30_000_000
-"""Largest number of node depths [frames x nodes] a recording keeps (as ``palpate``)."""
 
 
 def add_parser(sub) -> None:
@@ -117,131 +109,97 @@ def _quantity(args, name: str, dimension: str, default: str | None = None) -> fl
     return value
 
 
-def _tissue(args):
-    """(what the session takes, the map or None, the entries whose ranges apply)."""
-    from tissuesim.tissue import maps
+def tissue(args):
+    """The :class:`~tissuesim.jobs.tissue.Tissue` of ``--tissue`` or ``--tissue-map``."""
+    from tissuesim.jobs.tissue import Tissue
 
     if args.tissue_map and args.tissue:
         raise OptionError("give either --tissue or --tissue-map (its base), not both")
-    if not args.tissue_map:
-        entry, specific = specific_tissue(args.tissue or DEFAULT_TISSUE, args.force)
-        return specific, None, [entry]
-    names = []
+    if args.tissue_map:
+        return Tissue.from_map(args.tissue_map, args.force)
+    return Tissue.from_entry(args.tissue or DEFAULT_TISSUE, args.force)
 
-    def resolve(name):
-        names.append(name)
-        return specific_tissue(name, args.force)[1]
 
-    tissue_map = maps.load(args.tissue_map, resolve)
-    return tissue_map, tissue_map, [library.get(n, force=True) for n in dict.fromkeys(names)]
+def job(args, what, frames_every: int = 0):
+    """The :class:`~tissuesim.jobs.scan.ScanningJob` the options describe (SI) on the
+    tissue ``what``."""
+    from tissuesim.jobs.scan import ScanningJob
+
+    cell = parse_quantity(args.cell, "length", "--cell") if args.cell else None
+    size = _quantity(args, "indenter-size", "length", DEFAULTS[args.indenter])
+    cols, rows = _points(args.points)
+    hold = parse_quantity(args.hold or DEFAULTS["hold"], "time", "--hold")
+    return ScanningJob(
+        what,
+        args.mode,
+        args.arm,
+        Indenter(args.indenter, size),
+        args.grid,
+        cell,
+        cols,
+        rows,
+        spacing=_quantity(args, "spacing", "length", DEFAULTS["spacing"]),
+        depth=_quantity(args, "depth", "length"),
+        force=_quantity(args, "target-force", "force"),
+        max_depth=_quantity(args, "max-depth", "length"),
+        rate=_quantity(args, "rate", "rate", DEFAULTS["rate"]),
+        hold=hold,
+        speed=_quantity(args, "speed", "rate"),
+        sensor=args.noise,
+        seed=args.seed,
+        fit=args.fit,
+        threshold=args.threshold,
+        frames_every=frames_every,
+    )
 
 
 def run(args) -> int:
     from tissuesim import scene, session
-    from tissuesim.scan import IDEAL_SENSOR, THESIS_SENSOR
-    from tissuesim.scan.raster import RasterRun, RasterScan
-    from tissuesim.scan.sliding import SlidingRun, SlidingScan
-    from tissuesim.tissue import GridSpec
 
-    tissue, tissue_map, entries = _tissue(args)
-    if not 1 <= args.grid <= 256:
-        raise ParameterError("grid", f"must be 1..256 nodes a side, got {args.grid}")
-    cell = parse_quantity(args.cell, "length", "--cell") if args.cell else PATCH_SIDE / args.grid
-    grid = GridSpec(args.grid, args.grid, cell)
-    size = _quantity(args, "indenter-size", "length", DEFAULTS[args.indenter])
-    ind = Indenter(args.indenter, size)
-    cols, rows = _points(args.points)
-    spacing = _quantity(args, "spacing", "length", DEFAULTS["spacing"])
-    force = _quantity(args, "target-force", "force")
-    if force is not None and args.depth is not None:
-        raise OptionError("give either --depth or --target-force, not both")
-    depth = None if force is not None else _quantity(args, "depth", "length", DEFAULTS["depth"])
-    if args.max_depth is not None and force is None:
-        raise OptionError("--max-depth applies to a --target-force scan only")
-    measured = min((e.validity.depth_m for e in entries if e.validity), default=4e-3)
-    max_depth = _quantity(args, "max-depth", "length") or (
-        min(measured, ind.size) if ind.kind == "sphere" else measured
-    )
-    rate = _quantity(args, "rate", "rate", DEFAULTS["rate"])
-    if args.mode == "raster" and args.speed is not None:
-        raise OptionError("--speed applies to a sliding scan only")
-    hold = parse_quantity(args.hold or DEFAULTS["hold"], "time", "--hold")
-    if not hold >= 0:
-        raise OptionError(f"--hold must be >= 0, got {args.hold!r}")
-    spec = scene.SceneSpec(arm=args.arm, indenter=ind, grid=grid)
-    sensor = THESIS_SENSOR if args.noise == "thesis" else IDEAL_SENSOR
-    if args.fit is not None:
-        from tissuesim.rheology import model_class
-
-        model_class(args.fit)  # an unknown model fails now, not after the scan
-    common_kw = dict(scene=spec, tissue=tissue, cols=cols, rows=rows, spacing=spacing,
-                     depth=depth, force=force, rate=rate, hold=hold, max_depth=max_depth,
-                     sensor=sensor, seed=args.seed)  # fmt: skip
-    if args.mode == "raster":
-        job = RasterScan(**common_kw)
-    else:
-        job = SlidingScan(speed=_quantity(args, "speed", "rate", DEFAULTS["speed"]), **common_kw)
-
-    deepest = depth if depth is not None else max_depth
-    proto = common.Protocol("ramp-hold", deepest, rate, hold if args.mode == "raster" else None)
-    warnings = [common.check_range("scan", e, proto, deepest, args.force, grid.thickness)
-                for e in entries]  # fmt: skip
-    inputs = (tissue_map.source, *tissue_map.files()) if tissue_map is not None else ()
-    outs = common.outputs(args, inputs=inputs)
-    trace = _trace_output(args, outs, inputs)
-    recording = outs.rerun.mode != "off"
-
-    prepared = RasterRun(job) if args.mode == "raster" else SlidingRun(job)
-    dt = prepared.session.timestep
-    common.check_samples(prepared.steps * dt, dt, 0, "use fewer points or a shorter hold")
-    every = max(1, round(1.0 / (dt * rerun_log.FRAMES_PER_SECOND)))
-    if recording and (prepared.steps / every + 1) * grid.n > MAX_SURFACE_VALUES:
-        raise ValidityError(
-            f"the recording would keep more than {MAX_SURFACE_VALUES:.3g} node depths: use "
-            "--rerun off or a coarser grid"
-        )
-    what = f"{args.mode} {cols}x{rows}, {spacing * 1e3:g} mm"
-    meta = {
-        "scan": what, "arm": args.arm, "indenter": f"{ind.kind} {ind.size * 1e3:g} mm",
-        "tissue": tissue_map.describe() if tissue_map else entries[0].name,
-        "target": f"depth {depth * 1e3:g} mm" if depth else f"force {force * 1e3:g} mN",
-        "sensor": args.noise, "grid": f"{grid.nx} x {grid.ny} nodes, cell {cell * 1e3:g} mm",
-    }  # fmt: skip
-    start = time.perf_counter()
+    what = tissue(args)
+    outs = common.outputs(args, inputs=what.files)
+    trace = _trace_output(args, outs, what.files)
+    every = max(1, round(1.0 / (scene.world_timestep() * rerun_log.FRAMES_PER_SECOND)))
+    built = job(args, what, every if outs.rerun.mode != "off" else 0)
+    warnings = built.check(args.force)
     with outs.session() as tx:
         for line in warnings:
             common.warn(line)
-        with rerun_log.Recorder(outs.rerun, "scan", meta, tx) as log:
-            live = common.streamer(log)
-
-            result = prepared.run(session.terminal_progress("scan"), stream=live,
-                                  frames_every=every if recording else 0)  # fmt: skip
+        with rerun_log.Recorder(outs.rerun, "scan", built.metadata(), tx) as log:
+            result = built.run(
+                session.terminal_progress("scan"), common.streamer(log), force=args.force
+            )
             log.palpation(result.recording)
-            m = result.map
-            if args.fit is not None:
-                from dataclasses import replace
-
-                m = replace(m, params=detection.local_parameters(result.curves, args.fit,
-                                                                 args.seed))  # fmt: skip
-            det = detection.detect(m, threshold=args.threshold)
-            truth = detection.compare(det, m, tissue_map, grid) if tissue_map else None
-            log.stiffness_map(m, det)
+            log.stiffness_map(result.map, result.detection)
             log.blueprint()
-        write_csv(tx.reserve(outs.csv), detection.map_table(m, det, tissue_map, grid))
+        write_csv(tx.reserve(outs.csv), result.table())
         if trace is not None:
             write_csv(tx.reserve(trace), result.recording.table())
         if outs.plot is not None:
             from tissuesim.plotting import plot_stiffness_map
 
-            name = Path(tissue_map.source).stem if tissue_map else entries[0].name
-            plot_stiffness_map(tx.reserve(outs.plot), m, det, tissue_map, grid.size,
-                               title=f"{name}: {what}, {args.arm}")  # fmt: skip
-    summary = _summary(args, job, result, m, det, truth, entries, tissue_map, outs, trace,
-                       time.perf_counter() - start)  # fmt: skip
+            m = what.map
+            name = Path(m.source).stem if m else what.name
+            plot_stiffness_map(
+                tx.reserve(outs.plot),
+                result.map,
+                result.detection,
+                m,
+                built.grid.size,
+                title=f"{name}: {built.describe()}, {args.arm}",
+            )
+    summary = result.summary(
+        {
+            "csv": str(outs.csv),
+            "trace": None if trace is None else str(trace),
+            "plot": None if outs.plot is None else str(outs.plot),
+            "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
+        }
+    )
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(dumps_json(summary))
     else:
-        print(_line(what, args, det, truth, outs, trace))
+        print(_line(built.describe(), args, result.detection, result.truth, outs, trace))
     return 0
 
 
@@ -265,50 +223,6 @@ def _trace_output(args, outs, inputs) -> Path | None:
         if source and os.path.realpath(source) == os.path.realpath(path):
             raise OutputError(f"--trace {args.trace} is also an input: it would be overwritten")
     return path
-
-
-def _summary(args, job, result, m, det, truth, entries, tissue_map, outs, trace, wall) -> dict:
-    rec = result.recording
-    valid = np.isfinite(m.stiffness)
-    return {
-        "mode": args.mode,
-        "arm": args.arm,
-        "indenter": {"kind": job.scene.indenter.kind, "size_m": job.scene.indenter.size},
-        "tissue": tissue_map.describe() if tissue_map else entries[0].name,
-        "sources": {e.name: e.source for e in entries},
-        "raster": {"cols": job.cols, "rows": job.rows, "spacing_m": job.spacing},
-        "target": {
-            "depth_m": job.depth,
-            "force_N": job.force,
-            "max_depth_m": job.max_depth,
-            "rate_m_s": job.rate,
-        },  # fmt: skip
-        "sensor": {
-            "model": args.noise,
-            "resolution_N": job.sensor.resolution,
-            "noise_N": job.sensor.noise,
-            "seed": job.seed,
-        },  # fmt: skip
-        "map": {
-            "points": int(m.n),
-            "valid_points": int(valid.sum()),
-            "median_stiffness_N_per_m": float(np.median(m.stiffness[valid])),
-            "median_relative_se": float(np.median(m.noise[valid] / m.stiffness[valid])),
-            "footprint_variance_m2": m.footprint_var,
-            "local_parameters": sorted(m.params),
-        },
-        "detection": det.summary(),
-        "ground_truth": truth,
-        "force_target_hit_max_depth": int(np.sum(result.reached_max)),
-        "samples": int(rec.t.size),
-        "simulated_s": float(rec.t[-1]),
-        "wall_time_s": wall,
-        "real_time_factor": rec.real_time_factor,
-        "csv": str(outs.csv),
-        "trace": None if trace is None else str(trace),
-        "plot": None if outs.plot is None else str(outs.plot),
-        "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
-    }
 
 
 def _line(what, args, det, truth, outs, trace) -> str:

@@ -7,7 +7,7 @@ from tissuesim.cli import common
 from tissuesim.errors import OptionError, ParameterError
 from tissuesim.io import dumps_json, write_csv
 from tissuesim.rheology import model_class
-from tissuesim.simulate import simulate
+from tissuesim.simulate import Response, simulate
 from tissuesim.units import parameter_dimension, parse_quantity
 
 DEFAULT_TISSUE = "beef-liver-nonlinear"  # Table 4.4, nonlinear set
@@ -31,7 +31,8 @@ def add_parser(sub) -> None:
     )
     src.add_argument(
         "--param", action="append", metavar="NAME=VALUE",
-        help="parameter with unit, e.g. k1=57.8N/m, b1=9987Ns/m, kappa1=1522/m, delta=1.8mm: "
+        help="parameter with unit, e.g. k1=57.8N/m, b1=9987Ns/m, kappa1=1522/m, delta=1.8mm, "
+        "A=0.05N, tau1=2s, g1=0.3 (fractions and exponents bare): "
         "with --model, every parameter; with an explicit --tissue, a lumped value (after "
         "--area) that overrides the entry's (default: none)",
     )  # fmt: skip
@@ -108,7 +109,10 @@ def run(args) -> int:
     with outs.session() as tx:
         common.warn(warning)
         start = time.perf_counter()
-        response = simulate(params, history)
+        if params.uses_network:
+            response = simulate(params, history)
+        else:  # QLV: its own compiled step, not the network's
+            response = Response(history.t, history.x, params.simulate(history.t, history.x))
         wall = time.perf_counter() - start
         label = info["tissue"] or info["model"]
         cols = {"time_s": response.t, "depth_m": response.x, "force_N": response.force}

@@ -1,15 +1,15 @@
 """``tissuesim teleop``: teleoperated palpation with force feedback (thesis chapter 6)."""
 
-import json
 import math
 import sys
+from dataclasses import replace
 
 import numpy as np
 
 from tissuesim import library, rerun_log
 from tissuesim.cli import common
 from tissuesim.errors import OptionError, ParameterError, ValidityError
-from tissuesim.io import write_csv
+from tissuesim.io import dumps_json, write_csv
 from tissuesim.units import parse_quantity
 
 DEFAULT_TISSUE = "phase2-15-chicken-breast"  # Table 6.3, the Phase II real sample
@@ -45,7 +45,8 @@ def add_parser(sub) -> None:
         "control). The slave is the MuJoCo PSM on the distributed tissue (a 30 mm flat punch "
         "over a 20 x 20 mm patch whose total force is the lumped set's) or its lumped shaft "
         "axis. --study simulates the thesis's Phase I / II matching task instead. Writes the "
-        "master and slave traces; the JSON summary reports stability, passivity, force error "
+        "master and slave traces; the JSON summary reports stability, passivity, force error, "
+        "every cut of the slave's target (workspace box, measured depth, speed, felt force) "
         "and (--operator udp) the bridge's packet counts. See docs/teleop.md.",
     )
     p.add_argument("--architecture", choices=list(ARCHITECTURES),
@@ -63,8 +64,9 @@ def add_parser(sub) -> None:
         help=f"library entry (default {DEFAULT_TISSUE}, Table 6.3 sample 15)",
     )
     p.add_argument("--force", action="store_true",
-                   help="run a tissue marked unusable, or beyond its measured depth "
-                   "(default off)")  # fmt: skip
+                   help="run a tissue marked unusable, or beyond its measured depth; lifts "
+                   "the slave's measured-depth and felt-force limits, never the workspace "
+                   "box (default off)")  # fmt: skip
     p.add_argument("--operator", choices=["model", "udp"],
                    help="who holds the master: the hand model, or an external process over UDP "
                    "(default model)")  # fmt: skip
@@ -229,6 +231,56 @@ def _check_depth(args, entry, setup) -> str:
     return f"tissuesim teleop: warning: {what}, run anyway (--force)"
 
 
+def _slave_limits(args, entry, setup):
+    """Where the slave may go whatever the master asks: the workspace box, never through
+    the tissue, not beyond its measured depth and not harder than the device can render
+    (both lifted by --force)."""
+    from tissuesim.teleop.limits import WORKSPACE_BOX, SlaveLimits
+
+    depth = WORKSPACE_BOX[2]
+    v = entry.validity
+    if v is not None and v.thickness_m is not None:
+        depth = min(depth, v.thickness_m)
+    if v is not None and not args.force:
+        depth = min(depth, v.depth_m)
+    force = math.inf
+    if not args.force:  # beyond the device's saturation the operator feels nothing more
+        force = setup.device.force_limit / setup.scaling.force_scale
+    return SlaveLimits(depth=depth, force=force)
+
+
+def _limit_warnings(loop, setup, measured: bool) -> list[str]:
+    """What the slave's guard and the device cut during the run, one line each."""
+    lim, counts, dev = setup.limits, loop.guard.counts, setup.device
+    out = []
+    slowed = counts["speed_limited"]
+    speed = f"{lim.speed * 1e3:.4g} mm/s"
+    if n := counts["depth_limited"]:
+        what = "measured depth" if measured else "workspace depth"
+        asked = loop.guard.deepest_asked * 1e3
+        also = f"; slowed (at most {speed}, less near the limit) in {slowed}" if slowed else ""
+        out.append(
+            f"the slave's target was cut to the {lim.depth * 1e3:.4g} mm {what} in {n} ticks "
+            f"(the master asked for up to {asked:.4g} mm{also})"
+        )
+    elif slowed:
+        out.append(f"the slave's target was slowed to at most {speed} deeper in {slowed} ticks")
+    if n := counts["force_limited"]:
+        scale = setup.scaling.force_scale
+        out.append(
+            f"the slave was kept from pressing deeper at {lim.force:.4g} N (the force the "
+            f"device saturates at, {dev.force_limit:g} N / x{scale:g}) in {n} ticks"
+        )
+    if n := counts["workspace_limited"]:
+        out.append(f"the slave's target was kept inside the workspace box in {n} ticks")
+    if n := loop.device.saturated:
+        out.append(
+            f"the master's force was saturated at {dev.force_limit:g} N in {n} ticks "
+            "(the operator felt no more)"
+        )
+    return out
+
+
 def run(args) -> int:
     _check_options(args)
     entry = library.get(args.tissue, force=args.force)
@@ -237,6 +289,7 @@ def run(args) -> int:
         return _run_study(args)
     setup = _setup(args, params)
     warning = _check_depth(args, entry, setup)
+    setup = replace(setup, limits=_slave_limits(args, entry, setup))
     slave = _opt(args, "slave")
     nodes = _opt(args, "grid")
     if slave == "psm" and not 2 <= nodes <= 128:
@@ -302,9 +355,15 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
         if outs.plot is not None:
             _plot(tx.reserve(outs.plot), loop.trace, setup, entry.name)
     result = assess(loop)
+    v = entry.validity
+    measured = v is not None and not args.force and setup.limits.depth == v.depth_m
+    warnings = _limit_warnings(loop, setup, measured)
+    no_client = bridge is not None and not bridge.connected
+    outcome = _outcome(result, no_client)
     summary = {
         "tissue": entry.name,
         "source": entry.source,
+        "outcome": outcome,
         "architecture": setup.architecture,
         "renderer": setup.renderer if setup.architecture == "model" else None,
         "slave": slave,
@@ -318,27 +377,49 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
                     "forward": _counts(loop.forward), "backward": _counts(loop.backward)},
         "samples": int(loop.trace.t.size),
         "assessment": result.as_dict(),
+        "limits": {**setup.limits.as_dict(), "counts": dict(loop.guard.counts)},
         "device_saturated_ticks": loop.device.saturated,
+        "warnings": warnings,
         "columns": {c.name: f"{c.doc} [{c.unit}]" for c in _columns()},
         "csv": str(outs.csv),
         "plot": None if outs.plot is None else str(outs.plot),
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
     }  # fmt: skip
     if bridge is not None:
-        summary["bridge"] = {"address": list(bridge.address), "counts": dict(bridge.counts),
-                             "rejected": bridge.rejected,
+        summary["bridge"] = {"address": list(bridge.address), "connected": bridge.connected,
+                             "counts": dict(bridge.counts), "rejected": bridge.rejected,
                              "watchdog_halts_s": master.halts}  # fmt: skip
+    for line in warnings:
+        common.warn(f"tissuesim teleop: warning: {line}")
     if args.json:
-        print(json.dumps(summary, indent=2, default=float))
+        print(dumps_json(summary))
     else:
         r = result
-        state = "stable" if r.stable else "UNSTABLE"
+        delay_ms = setup.channel.delay * 1e3
+        head = f"{entry.name} ({setup.architecture}, delay {delay_ms:g} ms, {slave})"
+        files = f" -> {outs.csv}" + (f", {outs.plot}" if outs.plot else "")
+        if no_client:
+            host, port = bridge.address
+            seconds, received = setup.steps * setup.dt, bridge.counts["received"]
+            print(
+                f"{head}: no client connected to udp://{host}:{port} in {seconds:g} s "
+                f"({received} datagrams, none accepted); the arm stayed where it was{files}"
+            )
+            return 0
         passive = {True: "passive", False: "not passive", None: "passivity n/a"}[r.passive]
-        print(f"{entry.name} ({setup.architecture}, delay {setup.channel.delay * 1e3:g} ms, "
-              f"{slave}): {state}, {passive}; peak slave force {r.peak_force:.4g} N, force error "
-              f"RMS {r.force_error_rms:.3g} N ({100 * r.force_error_relative:.3g} %) -> {outs.csv}"
-              + (f", {outs.plot}" if outs.plot else ""))  # fmt: skip
+        print(f"{head}: {outcome}, {passive}; peak slave force {r.peak_force:.4g} N, force "
+              f"error RMS {r.force_error_rms:.3g} N ({100 * r.force_error_relative:.3g} %)"
+              f"{files}")  # fmt: skip
     return 0
+
+
+def _outcome(result, no_client: bool) -> str:
+    """One phrase for what happened: no client, not judged, stable or UNSTABLE."""
+    if no_client:
+        return "no client connected"
+    if result.stable is None:
+        return "not judged (no hold in contact)"
+    return "stable" if result.stable else "UNSTABLE"
 
 
 def _counts(channel) -> dict:
@@ -383,7 +464,7 @@ def _run_study(args) -> int:
         with Transaction() as tx:
             _plot_study(tx.reserve(plot), results)
     if args.json:
-        print(json.dumps([r.summary() for r in results], indent=2, default=float))
+        print(dumps_json([r.summary() for r in results]))
     else:
         for r in results:
             s = r.reference_shares()

@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tissuesim.fit import pinning
 from tissuesim.fit.curves import small_strain_modulus
 from tissuesim.fit.objective import Objective, batch_forces
 from tissuesim.fit.uncertainty import gauss_newton, undetermined
@@ -63,6 +64,8 @@ class FitResult:
     theta: np.ndarray | None = field(repr=False, default=None)
     posterior: dict | None = None
     branches: int | None = None
+    hints: dict[str, str] = field(default_factory=dict)
+    """Undetermined parameter -> which curve would pin it (:mod:`tissuesim.fit.pinning`)."""
 
     def summary(self) -> dict:
         out = {
@@ -81,6 +84,7 @@ class FitResult:
             "rel_std_errors": self.rel_std_errors,
             "correlations": {"names": list(self.std_errors), "matrix": self.correlations},
             "undetermined": self.undetermined,
+            "undetermined_hints": self.hints,
             "at_bounds": self.at_bounds,
             "evaluations": self.evaluations,
             "wall_time_s": self.wall_time_s,
@@ -125,6 +129,7 @@ def build(obj: Objective, theta, optimizer, cost, starts, wall, jacobian) -> Fit
         obj.residuals(theta)[0], obj.jacobian(theta))  # fmt: skip
     rel_se, corr, flat = gauss_newton(jac, wres)
     names = list(space.names)
+    undet = undetermined(names, rel_se, flat)
     values = np.exp(theta)
     at_bounds = [n for n, th, lo, hi in zip(names, theta, space.lower, space.upper, strict=True)
                  if th - lo < 1e-3 or hi - th < 1e-3]  # fmt: skip
@@ -134,7 +139,8 @@ def build(obj: Objective, theta, optimizer, cost, starts, wall, jacobian) -> Fit
         aic=aic, bic=bic,
         std_errors={n: float(v * s) for n, v, s in zip(names, values, rel_se, strict=True)},
         rel_std_errors={n: float(s) for n, s in zip(names, rel_se, strict=True)},
-        correlations=np.round(corr, 6).tolist(), undetermined=undetermined(names, rel_se, flat),
+        correlations=np.round(corr, 6).tolist(), undetermined=undet,
+        hints=pinning.hints(undet, params.as_dict(), curves),
         at_bounds=at_bounds, evaluations=obj.evaluations, wall_time_s=wall, starts=starts,
         discretisation_error=discretisation_error(params, curves, forces), forces=forces,
         weighting=obj.weighting, jacobian=jacobian, theta=np.asarray(theta, dtype=float),

@@ -87,7 +87,7 @@ def make_space(
     stiff = peak_f / peak_x
     t_min = min(float(np.min(np.diff(c.t))) if c.samples > 1 else 1.0 for c in curves)
     t_max = max(float(c.t[-1] - c.t[0]) for c in curves)
-    springs = [n for n in names if _kind(n) == "k"]
+    springs = [n for n in names if _kind(n) == "k"]  # c, a spring-pot's, counts as one
     timed = sorted((n for n in names if _kind(n) in ("b", "tau")), key=_index)
     fractions = [n for n in names if _kind(n) == "g"]
     taus = np.geomspace(max(3 * t_min, t_max / 300), t_max / 3, max(len(timed), 1))
@@ -108,6 +108,10 @@ def make_space(
             lo.append(1e-3 / peak_x), hi.append(30.0 / peak_x), start.append(1.0 / peak_x)
         elif kind == "A":  # A (e^(B x) - 1) = peak force at the start B = 1 / peak depth
             lo.append(peak_f * 1e-5), hi.append(peak_f * 1e5), start.append(peak_f / (np.e - 1))
+        elif kind == "alpha":  # spring-pot order, in (0, 1)
+            lo.append(1e-3), hi.append(0.99), start.append(0.3)
+        elif kind == "C":  # Fung's spectrum height, dimensionless
+            lo.append(1e-4), hi.append(1e3), start.append(0.1)
         elif kind == "g":  # fractions of the relaxation function, summing below 1
             lo.append(1e-6), hi.append(1.0), start.append(0.5 / len(fractions))
         else:  # delta
@@ -124,8 +128,10 @@ def _index(name: str) -> int:
 def _kind(name: str) -> str:
     if name.startswith("kappa"):
         return "kappa"
-    if name in ("delta", "A", "B"):
+    if name in ("delta", "A", "B", "alpha", "C"):
         return name
+    if name == "c":  # a spring-pot's coefficient at 1 s: a stiffness's scales
+        return "k"
     m = re.fullmatch(r"([kb]|g|tau)[0-9]*", name)
     if m:
         return m.group(1)

@@ -38,7 +38,8 @@ class LeftOut:
 @dataclass
 class Validation:
     """Leave-one-out result of one model; ``predictive_error`` is the mean over the left-out
-    curves of their RMSE as a fraction of peak (the ranking key)."""
+    curves of their RMSE as a fraction of peak, ``worst_error`` the largest (the ranking
+    key, :func:`rank`)."""
 
     model: str
     left_out: list[LeftOut]
@@ -55,6 +56,12 @@ class Validation:
         return {"model": self.model, "predictive_error_fraction_of_peak": self.predictive_error,
                 "worst_error_fraction_of_peak": self.worst_error,
                 "left_out": [vars(c) for c in self.left_out]}  # fmt: skip
+
+
+def rank(validations: list[Validation]) -> list[Validation]:
+    """Best first, by the worst left-out curve's RMSE (a simulator is used at rates it was
+    not fitted to: it is as good as its worst prediction); ties by the mean."""
+    return sorted(validations, key=lambda v: (v.worst_error, v.predictive_error))
 
 
 def predict(params: ModelParams, curve: FitCurve) -> np.ndarray:

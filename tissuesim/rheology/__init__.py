@@ -7,6 +7,7 @@ vectorised engine, :class:`Elements`, stepping many elements at once.
 from tissuesim.errors import ParameterError
 from tissuesim.rheology.base import LinearModel, ModelParams, Prony
 from tissuesim.rheology.elements import Elements
+from tissuesim.rheology.fractional import FractionalWiechert, NonlinearFractionalWiechert
 from tissuesim.rheology.generalized_maxwell import GeneralizedMaxwell
 from tissuesim.rheology.kelvin import Kelvin
 from tissuesim.rheology.kelvin_voigt import KelvinVoigt
@@ -16,6 +17,7 @@ from tissuesim.rheology.network import Network
 from tissuesim.rheology.nonlinear_wiechert import NonlinearWiechert
 from tissuesim.rheology.nonlinear_wiechert_n import NonlinearWiechertN
 from tissuesim.rheology.qlv import QuasiLinearViscoelastic
+from tissuesim.rheology.qlv_fung import FungQLV
 from tissuesim.rheology.two_phase import TwoPhaseWiechert
 from tissuesim.rheology.wiechert import Wiechert
 
@@ -32,6 +34,9 @@ MODELS: dict[str, type[ModelParams]] = {
         NonlinearWiechert,
         QuasiLinearViscoelastic,
         NonlinearWiechertN,
+        FractionalWiechert,
+        NonlinearFractionalWiechert,
+        FungQLV,
     )
 }
 
@@ -49,6 +54,8 @@ def model_class(name: str) -> type[ModelParams]:
 __all__ = [
     "MODELS",
     "Elements",
+    "FractionalWiechert",
+    "FungQLV",
     "GeneralizedMaxwell",
     "Kelvin",
     "KelvinVoigt",
@@ -57,6 +64,7 @@ __all__ = [
     "MaxwellKelvin",
     "ModelParams",
     "Network",
+    "NonlinearFractionalWiechert",
     "NonlinearWiechert",
     "NonlinearWiechertN",
     "Prony",

@@ -16,6 +16,7 @@ One concept per module:
 - :mod:`~tissuesim.teleop.experiment`: a configured palpation, lumped or on the MuJoCo PSM;
 - :mod:`~tissuesim.teleop.stability`: stable, passive, transparent; delay sweeps;
 - :mod:`~tissuesim.teleop.crtk`: the simulated PSM with CRTK names;
+- :mod:`~tissuesim.teleop.limits`: where the slave may go, whatever the master asks;
 - :mod:`~tissuesim.teleop.packets`, :mod:`~tissuesim.teleop.bridge`: the UDP bridge;
 - :mod:`~tissuesim.teleop.study`: the Phase I / II matching study, simulated.
 

@@ -16,16 +16,28 @@ Every datagram is treated as hostile. What the bridge trusts: nothing but a
 datagram that passes every check, from the one peer it is paired with. The
 checks, each counted by name in :attr:`Bridge.counts` when it refuses:
 
-1. ``foreign``: once paired, a datagram from any other address (the first valid
-   packet pairs; a watchdog halt unpairs, so a restarted client can take over);
+1. ``foreign``: once paired, a datagram from any other address while following (the
+   first valid packet pairs; while halted any valid packet may take over, so a
+   restarted client can);
 2. ``oversized`` (longer than a command; cut at :data:`~tissuesim.teleop.packets.MAX_DATAGRAM`
    bytes), ``size``, ``malformed``, ``non_finite``: the packet itself;
-3. ``stale``: a sequence number not above the last accepted one (duplicates,
-   reordering, replays; after a halt a new sequence may start);
-4. ``out_of_range``: values the arm must not be sent to (:class:`BridgeLimits`:
+3. ``out_of_range``: values the arm must not be sent to (:class:`BridgeLimits`:
    the contact point outside the workspace box, a joint outside its limits, a
    force or torque above its limit, a master position outside the device's
-   travel, a kind this service does not serve).
+   travel, a kind this service does not serve);
+4. ``stale`` and ``jump``: the sequence number (:func:`seq_ahead`, serial-number
+   arithmetic modulo 2^32, so the sequence may wrap): ``stale`` when it is not ahead of
+   the last accepted one (duplicates, reordering, replays), ``jump`` when it is ahead by
+   more than :data:`SEQ_WINDOW`. So that no single packet can lock a client out,
+   :data:`RESYNC` packets in a row refused for their sequence alone, each ahead of the
+   one before by 1..:data:`SEQ_WINDOW`, restart the sequence at the last of them
+   (``resynced``). After a halt (and before pairing) any sequence number starts anew.
+
+Bounded work per tick: at most :attr:`BridgeLimits.read_limit` datagrams are judged
+per tick; up to :attr:`BridgeLimits.drop_limit` more waiting are read and dropped
+unjudged (``dropped``), and the socket's receive buffer is kept small
+(:attr:`BridgeLimits.receive_buffer`) so that the kernel drops the rest of a flood
+before it queues up behind the newest packets.
 
 Accepted commands never jump: each tick the set-point moves towards the newest
 one by at most what the arm can follow (tip speed, joint speeds, force rate,
@@ -33,10 +45,10 @@ master speed); a command so limited is counted as ``rate_limited``. Several
 valid packets in one tick: the newest is used, the others count as
 ``superseded``. The watchdog: when no valid packet has arrived for
 ``watchdog`` seconds (wall clock), the arm holds where its set-point is
-(``watchdog_halts``) until valid packets come again; the state packets say
-``halted``. A contact point that leaves the workspace box (e.g. under a force
-command) halts it too (``workspace_halts``). The socket is bound to
-127.0.0.1 unless told otherwise.
+(``watchdog_halts``) until valid packets come again (``resumed``); the state packets
+keep going to the peer and say ``halted``. A contact point that leaves the
+workspace box (e.g. under a force command) holds the arm too (``workspace_halts``).
+The socket is bound to 127.0.0.1 unless told otherwise.
 """
 
 import math
@@ -50,8 +62,11 @@ import numpy as np
 
 from tissuesim.errors import ParameterError
 from tissuesim.teleop.device import DeviceSpec
+from tissuesim.teleop.limits import WORKSPACE_BOX
 from tissuesim.teleop.packets import (
     COMMAND_SIZE,
+    FLAG_DROPPED,
+    FLAG_LIMITED,
     MAX_DATAGRAM,
     Command,
     State,
@@ -61,8 +76,37 @@ from tissuesim.teleop.packets import (
     encode_state,
 )
 
-REASONS = ("foreign", "oversized", "size", "malformed", "non_finite", "stale", "out_of_range")
+REASONS = (
+    "foreign",
+    "oversized",
+    "size",
+    "malformed",
+    "non_finite",
+    "out_of_range",
+    "stale",
+    "jump",
+)
 """Why a datagram is refused (each counted)."""
+
+SEQ_MODULUS = 2**32
+"""Sequence numbers are uint32 and wrap."""
+
+SEQ_WINDOW = 1024
+"""Largest step ahead a sequence number may take [packets]: over a second of a 1 kHz stream,
+more than any loss the watchdog lets pass unhalted at its default; a random 32-bit number
+lands inside it once in four million."""
+
+RESYNC = 3
+"""Packets in a row refused for their sequence alone, each ahead of the one before, that
+restart the sequence: a client shut out by one hostile packet is back after three of its own
+(3 ms at 1 kHz, well inside the watchdog)."""
+
+
+def seq_ahead(seq: int, last: int) -> int:
+    """How far ``seq`` is ahead of ``last`` in serial-number arithmetic (RFC 1982) modulo
+    2^32: 1 .. 2^31 - 1 ahead, 0 the same, negative behind."""
+    d = (seq - last) % SEQ_MODULUS
+    return d if d < SEQ_MODULUS // 2 else d - SEQ_MODULUS
 
 
 @dataclass(frozen=True)
@@ -80,9 +124,17 @@ class BridgeLimits:
             effort limit is 9.878 N, docs/psm.md: half of it).
         force_rate: largest change of the commanded force [N/s].
         box: half-sides of the workspace box around the patch centre x, y [m], and
-            how deep below and high above the surface it reaches [m].
+            how deep below and high above the surface it reaches [m]
+            (:data:`~tissuesim.teleop.limits.WORKSPACE_BOX`; a service for one tissue
+            should set the depth to its measured one).
         master_speed: largest speed of an external master's handle [m/s].
         realtime: pace the loop to the wall clock (one tick per ``dt``).
+        read_limit: datagrams judged per tick at most (a 1 kHz client sends one; the
+            rest of a flood is not worth the tick).
+        drop_limit: datagrams read and dropped unjudged per tick at most, beyond
+            ``read_limit``.
+        receive_buffer: the socket's receive buffer [bytes] (the kernel doubles it); what
+            does not fit is dropped by the kernel.
     """
 
     host: str = "127.0.0.1"
@@ -93,9 +145,12 @@ class BridgeLimits:
     force: float = 5.0
     torque: float = 0.05
     force_rate: float = 50.0
-    box: tuple[float, float, float, float] = (0.015, 0.015, 0.008, 0.03)
+    box: tuple[float, float, float, float] = WORKSPACE_BOX
     master_speed: float = 2.0
     realtime: bool = True
+    read_limit: int = 32
+    drop_limit: int = 256
+    receive_buffer: int = 32768
 
     def __post_init__(self) -> None:
         if not 0 <= self.port <= 65535:
@@ -106,13 +161,17 @@ class BridgeLimits:
                   *self.box, self.master_speed)  # fmt: skip
         if not all(math.isfinite(v) and v > 0 for v in values) or len(self.joint_speed) != 6:
             raise ParameterError("limits", "bridge limits must be finite and > 0 (6 joint speeds)")
+        for name in ("read_limit", "drop_limit", "receive_buffer"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and 1 <= value <= 2**24):
+                raise ParameterError(name, f"must be an integer 1..2^24, got {value!r}")
 
 
 class Bridge:
     """The socket, its peer, the checks, the counters and the watchdog clock.
 
     Args:
-        limits: where to listen, the watchdog.
+        limits: where to listen, the watchdog, the work per tick.
         clock: seconds, monotonic (injectable for tests).
     """
 
@@ -121,6 +180,8 @@ class Bridge:
         self.limits, self.clock = limits, clock
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
+            # a small queue: a flood beyond it is the kernel's to drop, not the tick's to read
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, limits.receive_buffer)
             self.sock.bind((limits.host, limits.port))
         except OSError as exc:
             self.sock.close()
@@ -130,24 +191,27 @@ class Bridge:
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
         self.counts: Counter = Counter()
-        self.peer = None
-        self.last_seq: int | None = None
+        self.peer = None  # the paired client's address: commands from it, state to it
+        self.last_seq: int | None = None  # None: the next valid packet starts a sequence
         self.last_valid: float | None = None  # clock time of the last accepted packet
         self.halted = False
         self.seq = 0
         self.ack = 0
+        self.flags = 0  # of the next state packet (FLAG_LIMITED is the service's to set)
         self.trips: list[tuple[float, float]] = []  # (silence at the check before, at the trip)
         self._silence = 0.0
+        self._chain: tuple[int, int] | None = None  # (seq, length) refused for sequence alone
         self._buf = bytearray(MAX_DATAGRAM)
 
     # ------------------------------------------------------------------ input
     def receive(self, in_range: Callable[[Command], bool]) -> Command | None:
-        """Drain the socket; the newest acceptable command (None: none arrived).
-        ``in_range(command)`` is the service's range check. Never raises."""
+        """Read what waits, within the tick's budget; the newest acceptable command (None:
+        none arrived). ``in_range(command)`` is the service's range check. Never raises."""
         newest = None
-        while True:
+        sock, buf, lim = self.sock, self._buf, self.limits
+        for _ in range(lim.read_limit):
             try:
-                n, addr = self.sock.recvfrom_into(self._buf)
+                n, addr = sock.recvfrom_into(buf)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:  # e.g. an ICMP error from an earlier send: not a packet
@@ -160,32 +224,64 @@ class Bridge:
             if newest is not None:
                 self.counts["superseded"] += 1
             newest = cmd
+        else:  # the budget is spent: what still waits is dropped unjudged, up to a bound
+            dropped = 0
+            for _ in range(lim.drop_limit):
+                try:
+                    sock.recv_into(buf)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    self.counts["socket_errors"] += 1
+                    break
+                dropped += 1
+            if dropped:
+                self.counts["received"] += dropped
+                self.counts["dropped"] += dropped
+                self.flags |= FLAG_DROPPED
         if newest is not None:
             self.counts["accepted"] += 1
         return newest
 
     def _judge(self, n: int, addr, in_range) -> Command | None:
-        if self.peer is not None and addr != self.peer:
+        if self.peer is not None and addr != self.peer and not self.halted:
             return self._refuse("foreign")
         if n > COMMAND_SIZE:
             return self._refuse("oversized")
         cmd = decode_command(bytes(self._buf[:n]))
         if isinstance(cmd, str):
             return self._refuse(cmd)
-        if self.last_seq is not None and cmd.seq <= self.last_seq:
-            return self._refuse("stale")
         try:
             ok = bool(in_range(cmd))
         except Exception:  # noqa: BLE001 - a range check must not let a packet raise
             ok = False
         if not ok:
             return self._refuse("out_of_range")
+        if self.last_seq is not None:
+            ahead = seq_ahead(cmd.seq, self.last_seq)
+            if not 1 <= ahead <= SEQ_WINDOW and not self._resynced(cmd.seq):
+                return self._refuse("stale" if ahead <= 0 else "jump")
         self.last_seq, self.peer, self.last_valid = cmd.seq, addr, self.clock()
         self._silence = 0.0
+        self._chain = None
         if self.halted:
             self.halted = False
             self.counts["resumed"] += 1
         return cmd
+
+    def _resynced(self, seq: int) -> bool:
+        """Whether ``seq``, refused for its sequence alone, completes :data:`RESYNC` in a row
+        each ahead of the one before (then the sequence restarts at it)."""
+        chain = self._chain
+        if chain is not None and 1 <= seq_ahead(seq, chain[0]) <= SEQ_WINDOW:
+            chain = (seq, chain[1] + 1)
+        else:
+            chain = (seq, 1)
+        self._chain = chain
+        if chain[1] < RESYNC:
+            return False
+        self.counts["resynced"] += 1
+        return True
 
     def _refuse(self, reason: str) -> None:
         self.counts[reason] += 1
@@ -193,13 +289,19 @@ class Bridge:
 
     @property
     def rejected(self) -> int:
-        """Datagrams refused so far."""
+        """Datagrams refused so far (dropped ones are not judged, so not among them)."""
         return sum(self.counts[r] for r in REASONS)
+
+    @property
+    def connected(self) -> bool:
+        """Whether a client has ever been accepted."""
+        return self.peer is not None
 
     # --------------------------------------------------------------- watchdog
     def check_watchdog(self) -> bool:
         """True when the arm must hold: paired and silent for longer than the watchdog
-        (the first time, the halt is counted and the peer released)."""
+        (the first time, the halt is counted; the peer still gets the state packets, and
+        its next valid packet, any sequence number, resumes)."""
         if self.halted:
             return True
         if self.last_valid is None:
@@ -209,7 +311,7 @@ class Bridge:
             self.halted = True
             self.counts["watchdog_halts"] += 1
             self.trips.append((self._silence, silence))
-            self.peer, self.last_seq = None, None
+            self.last_seq, self._chain = None, None
         self._silence = silence
         return self.halted
 
@@ -222,17 +324,21 @@ class Bridge:
     # ----------------------------------------------------------------- output
     def send(self, t: float, tip, force, joints, master_force=(0.0, 0.0, 0.0),
              to=None) -> None:  # fmt: skip
-        """A state packet to the peer (or ``to``); never raises."""
+        """A state packet to the peer (or ``to``), halted or not; never raises."""
         dest = to or self.peer
+        flags, self.flags = self.flags, 0
         if dest is None:
             return
         self.seq += 1
         packet = encode_state(State(self.state, self.seq, self.ack, t, tuple(tip), tuple(force),
-                                    tuple(joints), tuple(master_force), self.rejected))  # fmt: skip
+                                    tuple(joints), tuple(master_force), self.rejected,
+                                    flags))  # fmt: skip
         try:
             self.sock.sendto(packet, dest)
         except OSError:
             self.counts["send_errors"] += 1
+        else:
+            self.counts["states_sent"] += 1
 
     def close(self) -> None:
         self.sock.close()
@@ -244,13 +350,29 @@ class Bridge:
         self.close()
 
 
-class Pacer:
-    """Holds a loop to one tick per ``dt`` [s] of wall clock (sleeps; never busy-waits)."""
+SLIP = 0.01
+"""[s] a loop this far behind its schedule slips: the schedule restarts from now (a burst of
+ticks to catch up would send the client a burst of old states)."""
 
-    def __init__(self, dt: float, enabled: bool = True):
-        self.dt, self.enabled = dt, enabled
+
+class Pacer:
+    """Holds a loop to one tick per ``dt`` [s] of wall clock (sleeps; never busy-waits).
+
+    A loop more than ``slip`` [s] behind (a busy machine) does not run ticks back to back
+    to catch up: its schedule restarts from now, the time lost counted in ``slipped`` [s]
+    and ``slips``; the simulation then runs behind the wall clock by that much."""
+
+    def __init__(self, dt: float, enabled: bool = True, slip: float = SLIP):
+        self.dt, self.enabled, self.slip = dt, enabled, slip
         self._t0: float | None = None
         self.late = 0  # ticks that started after their deadline
+        self.slips = 0
+        self.slipped = 0.0
+
+    def start_of(self, k: int) -> float | None:
+        """The scheduled wall-clock start [s, perf_counter] of tick ``k`` (None before the
+        schedule starts, at the end of tick 1)."""
+        return None if self._t0 is None else self._t0 + (k - 1) * self.dt
 
     def wait(self, k: int) -> None:
         if not self.enabled:
@@ -261,8 +383,12 @@ class Pacer:
         delay = self._t0 + k * self.dt - now
         if delay > 0:
             time.sleep(delay)
-        else:
-            self.late += 1
+            return
+        self.late += 1
+        if -delay > self.slip:
+            self._t0 = now - k * self.dt
+            self.slips += 1
+            self.slipped += -delay
 
 
 def _step_towards(current: np.ndarray, target: np.ndarray, limit: np.ndarray) -> np.ndarray:
@@ -367,6 +493,7 @@ class PSMBridge:
             if dist > reach:
                 step *= reach / dist
                 self.bridge.counts["rate_limited"] += 1
+                self.bridge.flags |= FLAG_LIMITED
             self.p = self.p + step
             psm.servo_cp(self.p, step / dt)
         elif self.mode == "servo_jp":
@@ -374,6 +501,7 @@ class PSMBridge:
             q = _step_towards(self.q, self.q_goal, limit)
             if np.any(q != self.q_goal):
                 self.bridge.counts["rate_limited"] += 1
+                self.bridge.flags |= FLAG_LIMITED
             if not self._in_box_base(psm.arm.fk(q)[:3, 3]):
                 self.bridge.counts["workspace_halts"] += 1
                 self._hold_here()
@@ -392,10 +520,15 @@ class UDPMaster:
     (master frame, from its start; pressing along -z); each tick the force to render goes
     back. Same attributes as the operator model (``travel``, ``rate``, ``x``, ``y``,
     ``phase``, ``done``, :meth:`step`). On a watchdog halt the handle is held where it
-    was, so the slave holds too."""
+    was, so the slave holds too; the state packets say ``halted`` until the client
+    resumes (any new sequence), and the handle then moves to its new position at the
+    handle's speed limit. Whatever the packets say, the slave's target is cut by the
+    loop's :class:`~tissuesim.teleop.limits.Guard` (the workspace box, the tissue's
+    measured depth, the felt-force limit)."""
 
     phase = "press"
     done = False
+    has_phases = False  # its hold is read from the trace (tissuesim.teleop.stability)
 
     def __init__(self, bridge: Bridge, device: DeviceSpec, dt: float):
         self.bridge, self.device, self.dt = bridge, device, dt
@@ -407,15 +540,16 @@ class UDPMaster:
         self.k = 0
         self.loop = None
         self.halts: list[float] = []  # simulation times of watchdog halts [s]
+        self._cuts = 0
 
     def attach(self, loop) -> None:
         """The loop it masters (for the slave's state in the state packets)."""
         self.loop = loop
 
     def in_range(self, cmd: Command) -> bool:
-        v = np.array(cmd.values)
-        return cmd.kind == "master" and bool(np.all(np.abs(v[:3]) <= self.device.travel)
-                                             and not np.any(v[3:]))  # fmt: skip
+        v, t = cmd.values, self.device.travel  # plain floats: this runs for every datagram
+        return (cmd.kind == "master" and abs(v[0]) <= t and abs(v[1]) <= t and abs(v[2]) <= t
+                and not (v[3] or v[4] or v[5]))  # fmt: skip
 
     def step(self, push: float, fx: float = 0.0, fy: float = 0.0) -> None:
         self.k += 1
@@ -433,6 +567,12 @@ class UDPMaster:
         pos = _step_towards(self._pos, self._goal, limit)
         if np.any(pos != self._goal):
             b.counts["rate_limited"] += 1
+            b.flags |= FLAG_LIMITED
+        if self.loop is not None:  # the slave's guard cut a target (the tick before)
+            cuts = sum(self.loop.guard.counts.values())
+            if cuts != self._cuts:
+                self._cuts = cuts
+                b.flags |= FLAG_LIMITED
         if not self.device.lateral:
             pos[0] = pos[1] = 0.0
         old = -self._pos[2]

@@ -18,6 +18,7 @@ from tissuesim.rheology import ModelParams
 from tissuesim.teleop.architectures import make
 from tissuesim.teleop.channel import ChannelSpec, channel_pair
 from tissuesim.teleop.device import DeviceSpec
+from tissuesim.teleop.limits import SlaveLimits
 from tissuesim.teleop.loop import Teleoperation, Trace, run_lumped
 from tissuesim.teleop.operator import Hand, Intent, Operator
 from tissuesim.teleop.scaling import STUDY_DEPTH, Scaling
@@ -52,6 +53,9 @@ class Setup:
         seed: the channels' random streams.
         dt: the tick [s] (1 ms, the thesis's control period).
         duration: ticks to run [s] (None: until the operator is done).
+        limits: where the slave's target may go, whatever the master asks (default: the
+            workspace box; ``tissuesim teleop`` adds the tissue's measured depth and the
+            device's felt-force limit).
     """
 
     tissue: ModelParams
@@ -69,6 +73,7 @@ class Setup:
     seed: int = 0
     dt: float = 1e-3
     duration: float | None = None
+    limits: SlaveLimits = field(default_factory=SlaveLimits)
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.clearance <= 0.01:
@@ -108,7 +113,8 @@ class Setup:
                                          self.seed)  # fmt: skip
         start = (-self.clearance, 0.0, 0.0)
         return Teleoperation(arch, master, self.device, self.scaling, forward, backward,
-                             self.dt, self.steps, start=start, timing=timing)  # fmt: skip
+                             self.dt, self.steps, start=start, timing=timing,
+                             limits=self.limits)  # fmt: skip
 
     def run(self) -> tuple[Teleoperation, Trace]:
         """Run on the lumped slave (the PSM's shaft axis on one element)."""

@@ -34,6 +34,7 @@ from tissuesim.sensors import Column
 from tissuesim.teleop.architectures import Architecture
 from tissuesim.teleop.channel import Channel
 from tissuesim.teleop.device import Device, DeviceSpec
+from tissuesim.teleop.limits import Guard, SlaveLimits
 from tissuesim.teleop.scaling import Clutch, Scaling
 from tissuesim.teleop.slave import LumpedSlave, sensor_reading
 
@@ -105,13 +106,17 @@ class Teleoperation:
         start: the slave's contact point at the master's start: depth [m] (negative:
             above the surface) and sideways x, y [m].
         timing: record the latency of every tick (wall clock).
+        limits: where the slave's target may go (:class:`~tissuesim.teleop.limits.Guard`
+            cuts every target the master sends, whatever it says; default: the workspace
+            box).
     """
 
     def __init__(self, architecture: Architecture, master, device: DeviceSpec, scaling: Scaling,
                  forward: Channel, backward: Channel, dt: float, steps: int,
                  start: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 timing: bool = False):  # fmt: skip
+                 timing: bool = False, limits: SlaveLimits | None = None):  # fmt: skip
         self.arch, self.master, self.scaling = architecture, master, scaling
+        self.guard = Guard(limits if limits is not None else SlaveLimits())
         self.device = Device(device)
         self.forward, self.backward = forward, backward
         self.dt, self.steps, self.timing = dt, steps, timing
@@ -154,8 +159,14 @@ class Teleoperation:
             self._sent_at[k] = time.perf_counter()
         self.forward.send(k, arch.master_packet(k, *target))
         got = self.forward.receive(k)
+        # the slave's guard, whatever the master sent: the box, the depth, the felt force
+        cap = self.guard.cap(arch.command, force, dt)
         if got is not None:
-            self._sideways = (got.x, got.y)
+            depth_t, x, y = self.guard.target(got.depth, got.x, got.y, cap)
+            got = got._replace(depth=depth_t, x=x, y=y)
+            self._sideways = (x, y)
+        else:  # the target held from before is cut too (e.g. the felt force was reached)
+            arch.target = self.guard.held(arch.target, cap)
         command = arch.slave_command(k, got)
         command_rate = (command - self._command) / dt
         self._command = command

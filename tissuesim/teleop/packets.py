@@ -7,7 +7,8 @@ Command (client to bridge), :data:`COMMAND_SIZE` = 68 bytes::
     4      1    uint8   version 1
     5      1    uint8   kind    1 servo_cp, 2 servo_jp, 3 servo_cf, 4 master, 5 hold
     6      2    uint16  flags   0 (reserved)
-    8      4    uint32  seq     strictly increasing per client
+    8      4    uint32  seq     increasing per client, modulo 2^32 (the bridge's rule:
+                                tissuesim.teleop.bridge, SEQ_WINDOW and RESYNC)
     12     4    uint32  0       (reserved, keeps the doubles aligned)
     16     48   float64 values[6]
     64     4    uint32  crc32 of bytes 0..63 (zlib.crc32)
@@ -29,8 +30,10 @@ State (bridge to client), :data:`STATE_SIZE` = 152 bytes::
     0      4    char[4] magic   b"TSS1"
     4      1    uint8   version 1
     5      1    uint8   state   0 waiting for a first command, 1 following, 2 halted
-    6      2    uint16  flags   0
-    8      4    uint32  seq     the bridge's, increasing
+    6      2    uint16  flags   bit 0 (1): the command was limited this tick (cut to the
+                                slave's limits or rate-limited); bit 1 (2): datagrams were
+                                dropped unjudged this tick (a flood)
+    8      4    uint32  seq     the bridge's, increasing (wraps)
     12     4    uint32  ack     seq of the last command applied (0: none)
     16     8    float64 time    simulation time [s]
     24     24   float64 tip[3]  measured_cp position [m] (base)
@@ -58,6 +61,10 @@ VERSION = 1
 KINDS = {1: "servo_cp", 2: "servo_jp", 3: "servo_cf", 4: "master", 5: "hold"}
 KIND_CODES = {name: code for code, name in KINDS.items()}
 STATES = {"waiting": 0, "following": 1, "halted": 2}
+FLAG_LIMITED = 1
+"""State flag: the command was limited this tick (the slave's limits, or its rate)."""
+FLAG_DROPPED = 2
+"""State flag: datagrams were dropped unjudged this tick (more arrived than one tick reads)."""
 
 _COMMAND = struct.Struct("<4sBBHII6d")
 _STATE = struct.Struct("<4sBBHIId3d3d6d3dI")
@@ -84,6 +91,7 @@ class State(NamedTuple):
     joints: tuple[float, ...]
     master_force: tuple[float, float, float]
     rejected: int
+    flags: int = 0
 
 
 def encode_command(kind: str, seq: int, values=(0.0,) * 6) -> bytes:
@@ -111,7 +119,8 @@ def decode_command(data: bytes) -> Command | str:
 
 
 def encode_state(state: State) -> bytes:
-    body = _STATE.pack(STATE_MAGIC, VERSION, STATES[state.state], 0, state.seq & 0xFFFFFFFF,
+    body = _STATE.pack(STATE_MAGIC, VERSION, STATES[state.state], state.flags & 0xFFFF,
+                       state.seq & 0xFFFFFFFF,
                        state.ack & 0xFFFFFFFF, state.time, *state.tip, *state.force,
                        *state.joints, *state.master_force, state.rejected & 0xFFFFFFFF)  # fmt: skip
     return body + _CRC.pack(zlib.crc32(body))
@@ -131,4 +140,4 @@ def decode_state(data: bytes) -> State | None:
     if f[2] not in names:
         return None
     return State(names[f[2]], f[4], f[5], f[6], tuple(f[7:10]), tuple(f[10:13]),
-                 tuple(f[13:19]), tuple(f[19:22]), f[22])  # fmt: skip
+                 tuple(f[13:19]), tuple(f[19:22]), f[22], f[3])  # fmt: skip

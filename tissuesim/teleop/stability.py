@@ -3,7 +3,12 @@
 - **Stable**: after the press, the hold settles. Over the last second of the
   hold (or its second half, if shorter) the slave's force swings by less
   than :data:`SWING_LIMIT` of its mean, and nothing diverged (finite state,
-  the handle not against its stop). A loop whose delay has destroyed its
+  the handle not against its stop). The hold is the operator model's own
+  (its ``hold`` phase); an external master has no phases, so its hold is
+  read from the session that took place: the longest stretch of at least
+  :data:`MIN_HOLD` in contact with the slave's target moving slower than
+  :data:`HOLD_SPEED`. No hold at all (no client, never in contact, no pause):
+  ``stable`` is None, not judged, unless the run diverged. A loop whose delay has destroyed its
   damping bounces instead: the tool leaves the tissue and hits it again and
   the swing reaches 100 % and more.
 - **Chatter**: the same swing of the force on the operator's hand. A
@@ -45,6 +50,14 @@ tick late from a quantised sensor; Table 6.1 sample D), while 1 ms of delay alre
 SETTLE = 1.0
 """[s] the end of the hold that is judged."""
 
+HOLD_SPEED = 1e-3
+"""[m/s] an external master holds while the slave's target moves slower than this (a
+thirtieth of a millimetre per tick at the default x30 scale is the master moving 30 mm/s:
+a hand holding still moves far less)."""
+
+MIN_HOLD = 0.2
+"""[s] the shortest still stretch in contact taken as an external master's hold."""
+
 SWEEP_DELAYS = (0.0, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 """[s] one-way delays of the standard sweep (0-500 ms; humans tolerate 300-500 ms, thesis
 section 1.2)."""
@@ -56,8 +69,11 @@ class Assessment:
 
     Attributes:
         delay: one-way delay [s].
-        stable, passive: see the module (``passive`` None: does not apply).
-        swing: peak-to-peak / mean of the slave's hold force over the judged window.
+        stable, passive: see the module (``stable`` None: no hold to judge; ``passive``
+            None: does not apply).
+        judged_s: length of the judged window [s] (0: none).
+        swing: peak-to-peak / mean of the slave's hold force over the judged window
+            (NaN: no window).
         chatter: the same for the force on the operator's hand.
         min_network_energy: the lowest network energy [J] (negative: generated).
         operator_energy: energy the operator put in through the master port [J].
@@ -69,8 +85,9 @@ class Assessment:
     """
 
     delay: float
-    stable: bool
+    stable: bool | None
     passive: bool | None
+    judged_s: float
     swing: float
     chatter: float
     min_network_energy: float
@@ -87,15 +104,37 @@ class Assessment:
         return asdict(self)
 
 
-def hold_window(trace: Trace, dt: float) -> np.ndarray:
-    """Indices of the judged end of the (first) hold; empty if there was no hold."""
-    idx = np.flatnonzero(trace["phase"] == PHASES.index("hold"))
-    if idx.size == 0:
-        return idx
-    ends = np.flatnonzero(np.diff(idx) > 1)
-    first = idx[: ends[0] + 1] if ends.size else idx
+def hold_window(trace: Trace, dt: float, phases: bool = True) -> np.ndarray:
+    """Indices of the judged end of the (first) hold; empty if there was no hold.
+    ``phases``: the master records its phases (the operator model); otherwise the hold
+    is the longest still stretch in contact (see the module)."""
+    if phases:
+        idx = np.flatnonzero(trace["phase"] == PHASES.index("hold"))
+        if idx.size == 0:
+            return idx
+        ends = np.flatnonzero(np.diff(idx) > 1)
+        first = idx[: ends[0] + 1] if ends.size else idx
+    else:
+        first = _still_in_contact(trace, dt)
     keep = min(int(round(SETTLE / dt)), first.size // 2)
     return first[first.size - keep :]
+
+
+def _still_in_contact(trace: Trace, dt: float) -> np.ndarray:
+    """The longest run of ticks (at least :data:`MIN_HOLD`) at which the slave touched and
+    its target moved slower than :data:`HOLD_SPEED`; empty if none."""
+    target = trace["slave_target_m"]
+    still = np.zeros(target.size, dtype=bool)
+    still[1:] = np.abs(np.diff(target)) <= HOLD_SPEED * dt
+    still &= trace["slave_force_N"] > 0
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], still.astype(np.int8), [0]))))
+    starts, stops = edges[::2], edges[1::2]
+    if starts.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    i = int(np.argmax(stops - starts))
+    if (stops[i] - starts[i]) * dt < MIN_HOLD:
+        return np.zeros(0, dtype=np.int64)
+    return np.arange(starts[i], stops[i])
 
 
 def assess(loop: Teleoperation, trace: Trace | None = None) -> Assessment:
@@ -107,7 +146,7 @@ def assess(loop: Teleoperation, trace: Trace | None = None) -> Assessment:
     fs = loop.scaling.force_scale
     finite = all(np.all(np.isfinite(a)) for a in s.values())
     against_stop = bool(np.any(np.abs(s["master_travel_m"]) >= loop.device.spec.travel))
-    win = hold_window(tr, dt)
+    win = hold_window(tr, dt, phases=getattr(loop.master, "has_phases", True))
     swing, chatter = _swing(s["slave_force_N"], win), _swing(s["master_force_N"], win)
     if win.size:
         hold_depth = float(np.mean(s["slave_depth_m"][win]))
@@ -131,10 +170,13 @@ def assess(loop: Teleoperation, trace: Trace | None = None) -> Assessment:
     track = np.abs(depth - target)[touch]
     return Assessment(
         delay=delay,
-        stable=bool(finite and not against_stop and swing <= SWING_LIMIT),
+        stable=False
+        if not finite or against_stop
+        else (None if win.size == 0 else bool(swing <= SWING_LIMIT)),
         passive=None
         if loop.arch.name == "model"
         else bool(min_e >= -PASSIVITY_SLACK * max(e_op, 1e-12)),
+        judged_s=win.size * dt,
         swing=swing,
         chatter=chatter,
         min_network_energy=min_e,
@@ -150,9 +192,9 @@ def assess(loop: Teleoperation, trace: Trace | None = None) -> Assessment:
 
 
 def _swing(force: np.ndarray, window: np.ndarray) -> float:
-    """Peak-to-peak over mean of ``force`` in ``window`` (inf: no window or no force)."""
+    """Peak-to-peak over mean of ``force`` in ``window`` (NaN: no window; inf: no force)."""
     if window.size == 0:
-        return math.inf
+        return math.nan
     mean = float(np.mean(force[window]))
     return float(np.ptp(force[window]) / mean) if mean > 0 else math.inf
 
