@@ -40,3 +40,35 @@ def test_the_membrane_force_depends_on_the_edges_only_when_the_note_says_so():
     stiff = KelvinVoigt(k=2e6, b=1e-6)
     free, held = (run(stiff, 0.2, fixed=f)["force_N"][-1] for f in (False, True))
     assert held == pytest.approx(free, rel=1e-9)  # achieved
+
+
+def test_the_membrane_edges_are_an_option_of_the_command(tmp_path, capsys):
+    import json
+
+    from tissuesim.cli import main
+
+    argv = [
+        "palpate",
+        "--arm",
+        "mocap",
+        "--grid",
+        "8",
+        "--depth",
+        "1mm",
+        "--hold",
+        "0.05s",
+        "--indenter",
+        "sphere",
+        "--out",
+        str(tmp_path / "p.csv"),
+        "--no-plot",
+        "--rerun",
+        "off",
+        "--json",
+    ]
+    assert main([*argv, "--lateral", "20N/m", "--edges", "fixed"]) == 0
+    out = capsys.readouterr()
+    summary = json.loads(out.out)
+    assert summary["grid"]["edges"] == "fixed" and "fixed edges" in summary["warnings"][0]
+    assert main([*argv, "--edges", "fixed"]) == 2
+    assert "no effect on columns" in capsys.readouterr().err

@@ -80,6 +80,12 @@ def add_parser(sub) -> None:
         "--coupling membrane)",
     )
     p.add_argument(
+        "--edges",
+        choices=("free", "fixed"),
+        help="the membrane's patch edges: free (a cut specimen, the default) or fixed (a "
+        "patch of a larger organ: the surface beyond stays put)",
+    )
+    p.add_argument(
         "--thickness",
         help="tissue thickness on its rigid base (default 20mm, the thesis's specimens)",
     )
@@ -155,6 +161,7 @@ def job(args, frames_every: int = 0):
         cell=cell,
         coupling=args.coupling,
         lateral=lateral,
+        edges=args.edges or "free",
         thickness=thickness,
         poisson=args.poisson,
         contact=args.contact,

@@ -47,7 +47,9 @@ class PalpationJob:
         indenter: an :class:`Indenter` or a kind (its default size).
         nodes: grid nodes per side, 1..256; cell: node spacing [m] (None: 20 mm / nodes).
         coupling: ``columns``, ``membrane`` or ``layer`` (None: columns, or membrane with
-            a ``lateral`` tension); lateral: the membrane's tension [N/m].
+            a ``lateral`` tension); lateral: the membrane's tension [N/m]; edges: the
+            membrane's edges, ``free`` (a cut specimen) or ``fixed`` (a patch of a larger
+            organ: the surface beyond stays put).
         thickness: the tissue's thickness on its rigid base [m] (None: the height of the
             specimen the tissue was measured on; another needs the layer).
         poisson: the layer's Poisson's ratio (None: 0.5).
@@ -64,6 +66,7 @@ class PalpationJob:
     cell: float | None = None
     coupling: str | None = None
     lateral: float = 0.0
+    edges: str = "free"
     thickness: float | None = None
     poisson: float | None = None
     contact: str = DEFAULT_CONTACT
@@ -88,6 +91,10 @@ class PalpationJob:
             raise OptionError(
                 f"--lateral is the membrane's tension: it has no effect on {coupling}"
             )
+        if self.edges not in ("free", "fixed"):
+            raise OptionError(f"edges are free or fixed, got {self.edges!r}")
+        if self.edges != "free" and coupling != "membrane":
+            raise OptionError(f"--edges is the membrane's: it has no effect on {coupling}")
         if self.poisson is not None and coupling != "layer":
             raise OptionError(f"--poisson is the layer's: it has no effect on {coupling}")
         if self.poisson is not None and not 0.0 <= self.poisson <= 0.5:
@@ -136,6 +143,7 @@ class PalpationJob:
             cell,
             thickness=height if self.thickness is None else self.thickness,
             lateral=self.lateral,
+            fixed_edges=self.edges == "fixed",
             coupling=self.coupling,
             specimen_height=height,
             poisson=TISSUE_POISSON if self.poisson is None else self.poisson,
@@ -289,7 +297,7 @@ class PalpationResult:
         grid, ind = job.grid, job.indenter
         force = rec["force_N"]
         steps = rec.step_seconds
-        layer = grid.coupling == "layer"
+        layer, membrane = grid.coupling == "layer", grid.coupling == "membrane"
         where = {"csv": None, "rerun": "off", "plot": None, **(outputs or {})}
         return json_ready(
             {
@@ -308,6 +316,7 @@ class PalpationResult:
                     "patch_m": list(grid.size),
                     "coupling": grid.coupling,
                     "lateral_N_per_m": grid.lateral,
+                    "edges": ("fixed" if grid.fixed_edges else "free") if membrane else None,
                     "thickness_m": grid.thickness,
                     "poisson": grid.poisson if layer else None,
                     "specimen_height_m": grid.specimen_height if layer else None,
