@@ -36,9 +36,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 COMMANDS = ("palpate", "scan", "simulate", "fit", "compare", "control", "teleop", "sweep",
-            "tissues", "arm", "scene")  # fmt: skip
+            "tissues", "arm", "scene", "bench-palpation")  # fmt: skip
 """The commands, in ``--help``'s order; each is the module ``tissuesim.cli.<command>``
-with ``add_parser(sub)``."""
+(hyphens as underscores) with ``add_parser(sub)``."""
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -52,7 +52,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"tissuesim {tissuesim.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in COMMANDS if command is None else (command,):
-        importlib.import_module(f"tissuesim.cli.{name}").add_parser(sub)
+        importlib.import_module(f"tissuesim.cli.{name.replace('-', '_')}").add_parser(sub)
     return parser
 
 

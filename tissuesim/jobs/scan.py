@@ -323,6 +323,7 @@ class ScanningResult:
                 "ground_truth": self.truth,
                 "force_target_hit_max_depth": int(np.sum(self.scan.reached_max)),
                 "samples": int(rec.t.size),
+                "presses": int(m.n) if job.mode == "raster" else 0,  # a sliding scan: none
                 "simulated_s": float(rec.t[-1]),
                 "wall_time_s": self.wall_time_s,
                 "real_time_factor": rec.real_time_factor,

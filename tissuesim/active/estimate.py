@@ -1,0 +1,207 @@
+"""The stiffness map a set of presses gives, and the inclusions it shows.
+
+The observation of a press is its secant stiffness ``S`` [N/m]. The map models
+``y = ln S`` as a smooth background plane (the tissue may stiffen gradually, which is
+not an inclusion) plus a Gaussian-process excess:
+
+- the background: a plane through the 25 % quantile of ``y`` (scikit-learn's
+  ``QuantileRegressor``), so that up to three quarters of the presses may sit on
+  inclusions without lifting it;
+- the excess ``r = y - plane``: scikit-learn's ``GaussianProcessRegressor`` with a
+  squared-exponential kernel (length scale 0.75-6 mm, the probe's blur is about its
+  3 mm contact radius; hyperparameters by maximum likelihood) and each press's own
+  noise (its standard error, known, plus :data:`RIPPLE`); its posterior mean ``mu``
+  and standard deviation ``sd`` on a 0.5 mm grid of the scan area;
+- the contrast ``exp(mu) - 1``; an inclusion is where it exceeds the level ``h``: half
+  the peak contrast (the half maximum of a blurred blob), at least :data:`MIN_CONTRAST`;
+- a detection ("found") needs the peak's lower bound ``mu - 2 sd`` above
+  ``ln(1 + MIN_CONTRAST)``; with none, the map shows no inclusion;
+- the boundary uncertainty: the area where the classification is ambiguous,
+  ``|mu - h| < BETA sd`` [m^2] (the stopping rule's quantity).
+"""
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from tissuesim.errors import ParameterError
+
+MIN_CONTRAST = 0.10
+"""Smallest relative stiffness excess called an inclusion (10 %)."""
+
+LEVEL = 0.5
+"""The inclusion's boundary: this fraction of the peak contrast (the half maximum)."""
+
+BETA = 1.96
+"""Posterior standard deviations of the ambiguity band (95 %)."""
+
+Z_FOUND = 2.0
+"""The peak's lower bound ``mu - Z_FOUND sd`` must clear the least contrast."""
+
+EVAL_SPACING = 0.5e-3
+"""[m] spacing of the grid the map is evaluated on."""
+
+BACKGROUND_QUANTILE = 0.25
+"""Quantile of ``ln S`` the background plane goes through."""
+
+
+def eval_grid(half_width: float, spacing: float = EVAL_SPACING) -> tuple[np.ndarray, tuple]:
+    """Points [m] ``(n, 2)`` covering +-``half_width`` [m], row-major, and the grid shape."""
+    n = int(round(2 * half_width / spacing)) + 1
+    v = np.linspace(-half_width, half_width, n)
+    gx, gy = np.meshgrid(v, v)
+    return np.column_stack([gx.ravel(), gy.ravel()]), (n, n)
+
+
+def background(xy: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Coefficients ``(c, a_x, a_y)`` of the background plane of ``y`` at ``xy`` [m]
+    (module doc); a constant at the quantile with fewer than 6 points."""
+    if y.size < 6:
+        return np.array([float(np.quantile(y, BACKGROUND_QUANTILE)), 0.0, 0.0])
+    from sklearn.linear_model import QuantileRegressor
+
+    q = QuantileRegressor(quantile=BACKGROUND_QUANTILE, alpha=0.0, solver="highs")
+    q.fit(xy * 1e3, y)  # [mm]: a well-scaled problem
+    return np.array([float(q.intercept_), *(q.coef_ * 1e3)])
+
+
+@dataclass(eq=False)
+class GPMap:
+    """A fitted map: :meth:`predict` the excess ``mu, sd`` (of ``ln S``) at points."""
+
+    plane: np.ndarray
+    gp: object
+    noise_sd: float
+
+    def predict(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            mu, sd = self.gp.predict(xy * 1e3, return_std=True)
+        return np.asarray(mu), np.asarray(sd)
+
+
+KERNEL_BOUNDS = {"amplitude": (1e-4, 10.0), "length_mm": (0.75, 6.0)}
+"""Hyperparameter bounds: excess variance (of ln S), length scale [mm]."""
+
+RIPPLE = 0.005
+"""Relative stiffness noise every press has besides its sensor's: the probe over the
+discrete grid (tissuesim.detection.SIGMA_FLOOR, 0.5 %)."""
+
+
+def fit_map(presses, rng: np.random.Generator, start: GPMap | None = None) -> GPMap:
+    """The map of ``presses`` (at least 2): hyperparameters by maximum likelihood, from two
+    restarts drawn from ``rng``, or (``start``) from a previous map's without restarts (a
+    strategy refitting after every press)."""
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+    from threadpoolctl import threadpool_limits
+
+    if len(presses) < 2:
+        raise ParameterError("presses", "a map needs at least 2 presses")
+    xy = np.array([(p.x, p.y) for p in presses])
+    S = np.array([p.stiffness for p in presses])
+    if not np.all(np.isfinite(S) & (S > 0)):
+        raise ParameterError("stiffness", "every press must measure a stiffness > 0")
+    y = np.log(S)
+    plane = background(xy, y)
+    r = y - (plane[0] + xy @ plane[1:])
+    # the noise is known, not fitted: each press's own standard error (of ln S) and the
+    # ripple; fitted, sparse presses on a small inclusion are explained away as noise
+    var = (np.array([p.stiffness_se for p in presses]) / S) ** 2 + RIPPLE**2
+    b = KERNEL_BOUNDS
+    kernel = ConstantKernel(0.1, b["amplitude"]) * RBF(1.5, b["length_mm"])
+    if start is not None:
+        kernel = start.gp.kernel_
+    gp = GaussianProcessRegressor(
+        kernel,
+        alpha=var,
+        n_restarts_optimizer=0 if start else 2,
+        random_state=int(rng.integers(2**31)),
+    )
+    with warnings.catch_warnings(), threadpool_limits(1):  # 30 points: threads only cost
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gp.fit(xy * 1e3, r)
+    return GPMap(plane, gp, float(np.sqrt(np.median(var))))
+
+
+def level(mu: np.ndarray) -> float:
+    """The implicit level ``h`` of ``ln S`` excess (module doc)."""
+    peak = math.expm1(float(mu.max()))
+    return math.log1p(max(LEVEL * peak, MIN_CONTRAST))
+
+
+@dataclass(frozen=True, eq=False)
+class MapEstimate:
+    """What the map shows on its evaluation grid.
+
+    Attributes:
+        xy: the evaluation points [m] ``(n, 2)``; shape: their grid's.
+        mu, sd: posterior excess of ``ln S`` and its standard deviation ``(n,)``.
+        h: the level; found: a significant inclusion exists.
+        mask: points called inclusion ``(n,)`` (all False when not found).
+        components: per estimated inclusion, its centroid [m], area [m^2] and points
+            (``mask``).
+        boundary_uncertainty: the ambiguous area [m^2].
+        peak_contrast: ``exp(max mu) - 1``.
+    """
+
+    xy: np.ndarray
+    shape: tuple
+    mu: np.ndarray
+    sd: np.ndarray
+    h: float
+    found: bool
+    mask: np.ndarray
+    components: list
+    boundary_uncertainty: float
+    peak_contrast: float
+
+
+def estimate(
+    presses, half_width: float, rng: np.random.Generator, gp_map: GPMap | None = None
+) -> MapEstimate:
+    """The map of ``presses`` on the scan area +-``half_width`` [m] (module doc)."""
+    gp_map = gp_map or fit_map(presses, rng)
+    xy, shape = eval_grid(half_width)
+    mu, sd = gp_map.predict(xy)
+    h = level(mu)
+    cell = EVAL_SPACING**2
+    floor = math.log1p(MIN_CONTRAST)
+    ambiguous = np.abs(mu - h) < BETA * sd
+    peak = int(np.argmax(mu))
+    found = bool(mu[peak] - Z_FOUND * sd[peak] >= floor)
+    mask = np.zeros(mu.size, dtype=bool)
+    components = []
+    if found:
+        labels, n = ndimage.label((mu >= h).reshape(shape))
+        labels = labels.ravel()
+        for k in range(1, n + 1):
+            part = labels == k
+            if not np.any(mu[part] - Z_FOUND * sd[part] >= floor):
+                continue  # not significant on its own
+            mask |= part
+            w = np.expm1(mu[part])
+            components.append(
+                {
+                    "centre_m": (w[:, None] * xy[part]).sum(axis=0) / w.sum(),
+                    "area_m2": float(part.sum() * cell),
+                    "mask": part,
+                }
+            )
+    return MapEstimate(
+        xy,
+        shape,
+        mu,
+        sd,
+        h,
+        found and bool(components),
+        mask,
+        components,
+        float(ambiguous.sum() * cell),
+        float(math.expm1(mu[peak])),
+    )

@@ -1,0 +1,82 @@
+"""The strategy contract: ``next_press(presses_so_far) -> (x, y) [m] or None to stop``."""
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import ClassVar
+
+import numpy as np
+
+from tissuesim.active.estimate import GPMap, eval_grid, fit_map
+from tissuesim.active.press import Press
+from tissuesim.errors import ProtocolError
+
+Point = tuple[float, float]
+
+
+class Strategy(ABC):
+    """Chooses where to press next from the presses so far.
+
+    Args:
+        half_width: presses within +-half_width of the patch centre [m].
+        rng: the strategy's own random generator (seeded by the caller).
+        budget: most presses it asks for.
+    """
+
+    name: ClassVar[str]
+
+    def __init__(self, half_width: float, rng: np.random.Generator, budget: int = 30):
+        if budget < 1:
+            raise ProtocolError(f"a strategy needs a budget of at least 1 press, got {budget}")
+        self.half_width, self.rng, self.budget = float(half_width), rng, int(budget)
+
+    @abstractmethod
+    def next_press(self, presses: Sequence[Press]) -> Point | None:
+        """Where to press next [m], or None to stop."""
+
+
+def design(half_width: float, n: int = 3) -> list[Point]:
+    """An ``n`` x ``n`` grid over the scan area, its outer points 2/3 of ``half_width``
+    [m] out (each point the centre of its cell), serpentine."""
+    v = (np.arange(n) - (n - 1) / 2) * (2 * half_width / n)
+    pts = []
+    for j, y in enumerate(v):
+        row = [(float(x), float(y)) for x in v]
+        pts += row if j % 2 == 0 else row[::-1]
+    return pts
+
+
+class GPStrategy(Strategy):
+    """A Gaussian-process strategy: a 3 x 3 design first, then the candidate (0.5 mm
+    grid) that maximises :meth:`acquisition`; optionally stops once the map's boundary
+    uncertainty (:mod:`tissuesim.active.estimate`) is below ``stop_area`` [m^2]."""
+
+    def __init__(
+        self, half_width, rng, budget: int = 30, n_init: int = 3, stop_area: float | None = None
+    ):
+        super().__init__(half_width, rng, budget)
+        self.initial = design(half_width, n_init)[:budget]
+        self.stop_area = stop_area
+        self.candidates, _ = eval_grid(half_width)
+        self.last_map: GPMap | None = None
+
+    def next_press(self, presses):
+        if len(presses) >= self.budget:
+            return None
+        if len(presses) < len(self.initial):
+            return self.initial[len(presses)]
+        self.last_map = fit_map(presses, self.rng, self.last_map)
+        mu, sd = self.last_map.predict(self.candidates)
+        if self.stop_area is not None and self.should_stop(mu, sd):
+            return None
+        j = int(np.argmax(self.acquisition(mu, sd)))
+        return float(self.candidates[j, 0]), float(self.candidates[j, 1])
+
+    def should_stop(self, mu: np.ndarray, sd: np.ndarray) -> bool:
+        from tissuesim.active.estimate import BETA, EVAL_SPACING, level
+
+        ambiguous = np.abs(mu - level(mu)) < BETA * sd
+        return float(ambiguous.sum() * EVAL_SPACING**2) < self.stop_area
+
+    @abstractmethod
+    def acquisition(self, mu: np.ndarray, sd: np.ndarray) -> np.ndarray:
+        """Score of every candidate (the largest is pressed)."""
