@@ -88,10 +88,7 @@ def test_a_flat_punch_on_linear_viscoelastic_tissue_is_its_stiffness_times_the_s
     sigma = simulate(LINEAR, protocols.from_samples(rec.t, rec["depth_m"])).force  # [Pa]
     touching = rec["depth_m"] > 1e-5
     ratio = rec["force_N"][touching] / (S * H * sigma[touching])
-    assert np.abs(ratio / ratio[-1] - 1).max() < 1e-8  # constant in time: achieved 7.4e-14
-    # its value: the punch's edges lie on cell sides, which the sub-cell outline finds to
-    # 1/1024 of a cell (the whole cells' stiffness to that)
-    assert ratio[-1] == pytest.approx(1.0, abs=2e-3)  # achieved 2.3e-4
+    assert np.abs(ratio - 1).max() < 1e-8  # achieved 1.1e-10
 
 
 @pytest.mark.parametrize("rate", [0.5e-3, 5e-3])  # [m/s]: ramps of 2 s and 0.2 s
@@ -280,16 +277,3 @@ def test_an_overflowing_tissue_on_the_layer_fails_loudly():
     spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
     with pytest.raises(ModelValidityError, match="outside the model's validity"):
         palpate(Palpation(spec, absurd, protocols.ramp_hold(2e-3, 1e-2, 0.01, 1e-3)))
-
-
-@pytest.mark.parametrize("offset", [0.04e-3, 0.16e-3, 0.3e-3])
-def test_a_small_punch_on_the_layer_is_continuous_in_where_it_sits(offset):
-    """Sub-cell outline on the layer: a cell covered in part carries a compliance in series
-    (``G_jj (1 - f) / f``), so a 2 mm punch (3.2 cells) moved sideways changes its force
-    smoothly: by at most 2 % (whole cells: 15 % as its edge crossed a row of centres)."""
-    history = protocols.ramp_hold(0.2e-3, 1e-3, 0.05, 1e-3)
-    forces = [
-        run(Indenter("flat", 2e-3), history, SPRING, 32, 0.02, at=(dx, 0.0))["force_N"][-1]
-        for dx in (0.0, offset)
-    ]
-    assert forces[1] == pytest.approx(forces[0], rel=0.02)  # achieved -0.02, -0.37, -0.87 %

@@ -150,9 +150,7 @@ class QuasiStaticTissue(Tissue):
             self.layer = Layer(grid.nx, grid.ny, grid.cell, grid.thickness, grid.poisson,
                                grid.specimen_height)  # fmt: skip
             self._lower = np.zeros(n)  # free depths this step [m]
-            self._lower_y = np.zeros(n)  # the same as the operator sees them (f x) [m]
-            self._xeq = np.zeros(n)  # the elements' equivalent depths [m]
-            self._yeq = np.zeros(n)  # the operator's (f x), being solved for [m]
+            self._xeq = np.zeros(n)  # equivalent depths being solved for [m]
             self._u = np.zeros(n)  # surface depths [m]
             self._k = np.zeros(n)  # each node's share of the contact stiffness [N/m]
             self._pull = np.zeros(n, dtype=np.bool_)
@@ -240,7 +238,7 @@ class QuasiStaticTissue(Tissue):
         e = self.elements
         tangent = e.se[4]
         if self.layer is not None:
-            pressing, tangent = self._advance_layer(d, h)
+            pressing, tangent = self._advance_layer(h)
         elif self.membrane is None:
             outline = self._footprint_cells(d)
             code = kernel.contact_advance(self.surface, h, *self._kernel_args)
@@ -274,46 +272,36 @@ class QuasiStaticTissue(Tissue):
         if self._implicit is not None:
             self._set_implicit(m, d)
 
-    def _advance_layer(self, d: mujoco.MjData, h: float) -> tuple[np.ndarray, np.ndarray]:
+    def _advance_layer(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """One step of the layer (:meth:`Layer.contact`): its pressing forces [N] and
         each node's share of the contact stiffness [N/m]. A node's element works on its
-        equivalent depth; the surface it shows is ``G y``, ``y = f x`` the depth the
-        operator sees (``f`` the cell's covered fraction: 1 but on the outline)."""
+        equivalent depth; the surface it shows is ``G x``."""
         e = self.elements
         args = (h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb)
-        f = self._cover
-        self._footprint_cells(d)  # the outline's cells are covered in part:
-        self.layer.set_series(f)  # a compliance in series with each
 
         def free_depth(mask):
             if not kernel.free_depths(*args, mask, self._lower):
                 raise SimulationError("a free node of the layer did not converge")
-            np.multiply(self._lower, f, out=self._lower_y)
 
-        def commit(y, active):
-            # an uncovered outline cell is free, at its free depth
-            np.divide(y, f, out=self._xeq, where=f > 0)
-            np.copyto(self._xeq, self._lower, where=f <= 0)
-            code = kernel.layer_commit(self._xeq, *args, active, self._pull)
+        def commit(x, active):
+            code = kernel.layer_commit(x, *args, active, self._pull)
             if code < 0:
-                raise ModelValidityError(overflow_message(self._xeq))
+                raise ModelValidityError(overflow_message(x))
             return self._pull if code else None
 
-        y = self._yeq
-        np.multiply(e.rate, h, out=y)  # warm start: the last step's rate carried on
-        y += e.x0
-        y *= f
-        u, active = self.layer.contact(self.surface, y, self.in_contact != 0, self._lower_y,
+        x = self._xeq
+        np.multiply(e.rate, h, out=x)  # warm start: the last step's rate carried on
+        x += e.x0
+        u, active = self.layer.contact(self.surface, x, self.in_contact != 0, self._lower,
                                        free_depth, commit)  # fmt: skip
         self._u[:] = u
         self.in_contact[:] = active
-        pressing = np.where(active, e.force * f, 0.0)
-        self._totals[:] = pressing.sum() + np.where(active, 0.0, e.force).sum(), u.max()
-        self.max_strain = float(e.x0.max()) / self.layer.height
+        self._totals[:] = e.force.sum(), u.max()
+        self.max_strain = float(x.max()) / self.layer.height
         self.edge_contact = self.edge_contact or bool(active[self._edge].any())
         # dF/dd of a flat indenter: each pressed node's tangent times its response
-        np.multiply(e.se[4] * f, self.layer.unit_response(active), out=self._k)
-        return pressing, self._k
+        np.multiply(e.se[4], self.layer.unit_response(active), out=self._k)
+        return np.where(active, e.force, 0.0), self._k
 
     def notes(self) -> list[str]:
         notes = []
