@@ -363,6 +363,11 @@ def _outline_cells(surface, nx, ny, out):
     differs from it in having the indenter above it (finite ``surface``; diagonal ones
     too: a corner may cross a cell whose four neighbours agree), into ``out``; returns how
     many."""
+    finite = 0
+    for k in range(surface.shape[0]):  # all under the indenter, or none: no outline (fast)
+        finite += math.isfinite(surface[k])
+    if finite == 0 or finite == surface.shape[0]:
+        return 0
     count = 0
     for j in range(ny):
         for i in range(nx):
