@@ -96,8 +96,22 @@ def springpot_relaxation(c: float, alpha: float, t: np.ndarray) -> np.ndarray:
     return c * np.asarray(t, dtype=float) ** -alpha / math.gamma(1 - alpha)
 
 
+class _SpringPot:
+    """What the two spring-pot models share: the order below 1, and the stiffnesses
+    that scale with the area (``k0`` and ``c``; Eqs. 4.9-4.10)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.alpha < 1.0:
+            raise ParameterError("alpha", f"must be < 1, got {self.alpha}")
+
+    @classmethod
+    def area_scaled_fields(cls) -> tuple[str, ...]:
+        return ("k0", "c")
+
+
 @dataclass(frozen=True)
-class NonlinearFractionalWiechert(ModelParams):
+class NonlinearFractionalWiechert(_SpringPot, ModelParams):
     """Attributes:
     k0: equilibrium spring coefficient [N/m], > 0.
     kappa0: its exponent [1/m], >= 0.
@@ -120,15 +134,6 @@ class NonlinearFractionalWiechert(ModelParams):
     positive = ("k0", "c", "alpha")
     nonnegative = ("kappa0", "kappa")
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not self.alpha < 1.0:
-            raise ParameterError("alpha", f"must be < 1, got {self.alpha}")
-
-    @classmethod
-    def area_scaled_fields(cls) -> tuple[str, ...]:
-        return ("k0", "c")
-
     def network(self) -> Network:
         k, tau = springpot_prony(self.c, self.alpha)
         return Network.single(
@@ -141,7 +146,7 @@ class NonlinearFractionalWiechert(ModelParams):
 
 
 @dataclass(frozen=True)
-class FractionalWiechert(ModelParams):
+class FractionalWiechert(_SpringPot, ModelParams):
     """Attributes:
     k0: equilibrium stiffness [N/m], > 0.
     c: spring-pot coefficient [N/m] (time in s: [N s^alpha / m]), > 0.
@@ -155,15 +160,6 @@ class FractionalWiechert(ModelParams):
     name = "fractional-wiechert"
     description = "spring k0 parallel to a spring-pot c D^alpha (15 fixed Maxwell branches)"
     positive = ("k0", "c", "alpha")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not self.alpha < 1.0:
-            raise ParameterError("alpha", f"must be < 1, got {self.alpha}")
-
-    @classmethod
-    def area_scaled_fields(cls) -> tuple[str, ...]:
-        return ("k0", "c")
 
     def network(self) -> Network:
         nonlinear = NonlinearFractionalWiechert(self.k0, 0.0, self.c, self.alpha, 0.0)
