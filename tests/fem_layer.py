@@ -169,10 +169,17 @@ def _ddot_dev(a, b):
     return full - (a[0] + a[1] + a[2]) * (b[0] + b[1] + b[2]) / 3.0
 
 
-def _make_forms(g1: float, k1_inv: float):
+def _make_forms(g1: float, k1_inv: float, stiffer=None):
+    """The forms for unit Young modulus; ``stiffer(x)``: the modulus' factor at the points
+    ``x`` (an inclusion; None: 1 everywhere), on the shear terms (incompressible only)."""
+
+    def factor(x):
+        return 1.0 if stiffer is None else stiffer(x)
+
     @BilinearForm
     def a_uu(u, v, w):
-        return 2.0 * g1 * _ddot_dev(_strain(u, w.x), _strain(v, w.x)) * 2.0 * np.pi * w.x[0]
+        shear = 2.0 * g1 * factor(w.x)
+        return shear * _ddot_dev(_strain(u, w.x), _strain(v, w.x)) * 2.0 * np.pi * w.x[0]
 
     @BilinearForm
     def b_pu(u, q, w):  # rows: pressure test q, columns: displacement trial u
@@ -186,7 +193,8 @@ def _make_forms(g1: float, k1_inv: float):
     @LinearForm
     def hist_u(v, w):
         eta = (w["err"], w["ezz"], w["ett"], w["erz"])
-        return -2.0 * g1 * _ddot_dev(eta, _strain(v, w.x)) * 2.0 * np.pi * w.x[0]
+        shear = 2.0 * g1 * factor(w.x)
+        return -shear * _ddot_dev(eta, _strain(v, w.x)) * 2.0 * np.pi * w.x[0]
 
     @LinearForm
     def hist_p(q, w):
@@ -261,6 +269,7 @@ def indent(
     mesh: str | float = "default",
     profile_at: Sequence[float] = (),
     outer: str = "roller",
+    inclusion: tuple[float, float, float, float] | None = None,
 ) -> Result:
     """Indent a bonded linear viscoelastic layer with a rigid frictionless axisymmetric indenter.
 
@@ -279,6 +288,9 @@ def indent(
     profile_at : times [s] (within ``t``) at which to return the top-surface profile; the profile
         is interpolated linearly between the neighbouring samples
     outer : outer side condition, ``"roller"`` (u_r = 0) or ``"free"`` (traction free)
+    inclusion : ``(radius [m], top [m], bottom [m], ratio)``: a disc on the axis from ``top``
+        to ``bottom`` below the surface whose modulus is ``ratio`` times the layer's (the same
+        relaxation function); ``nu = 0.5`` only
 
     Returns
     -------
@@ -289,6 +301,16 @@ def indent(
     )
     if outer not in ("roller", "free"):
         raise ValueError(f"outer must be 'roller' or 'free', got {outer!r}")
+    stiffer = None
+    if inclusion is not None:
+        radius, top, bottom, ratio = (float(v) for v in inclusion)
+        if not (nu == 0.5 and radius > 0 and 0 <= top < bottom <= thickness and ratio > 0):
+            raise ValueError(f"inclusion (radius, top, bottom, ratio) invalid: {inclusion!r}")
+
+        def stiffer(x, radius=radius, top=top, bottom=bottom, ratio=ratio):  # (bound now)
+            inside = (x[0] < radius) & (x[1] <= -top) & (x[1] >= -bottom)
+            return np.where(inside, ratio, 1.0)
+
     d_max = float(depth.max())
 
     # ---- geometry and mesh
@@ -322,7 +344,7 @@ def indent(
     pb = Basis(m, ElementTriP1(), intorder=4)
     g1 = 1.0 / (2.0 * (1.0 + nu))
     k1_inv = 0.0 if nu == 0.5 else 3.0 * (1.0 - 2.0 * nu)
-    a_uu, b_pu, m_pp, hist_u, hist_p = _make_forms(g1, k1_inv)
+    a_uu, b_pu, m_pp, hist_u, hist_p = _make_forms(g1, k1_inv, stiffer)
     A = asm(a_uu, ub)
     B = asm(b_pu, ub, pb)
     assert B.shape == (pb.N, ub.N)

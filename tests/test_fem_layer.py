@@ -258,3 +258,16 @@ def test_bad_input_raises(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         fem_layer.indent(**args)
+
+
+def test_an_inclusion_filling_the_layer_scales_the_force_by_its_ratio():
+    """The inclusion's modulus factor enters every form consistently: a 'disc' wider and
+    deeper than the whole layer is the layer at ratio times the modulus (a linear
+    problem): the force scales by the ratio exactly."""
+    t = np.linspace(0.0, 0.5, 11)
+    d = np.minimum(t / 0.5, 1.0) * 1.5e-3
+    plain = fem_layer.indent("sphere", 5e-3, t, d, 0.01, 1e4, [], nu=0.5, mesh="coarse")
+    stiff = fem_layer.indent(
+        "sphere", 5e-3, t, d, 0.01, 1e4, [], nu=0.5, mesh="coarse", inclusion=(1.0, 0.0, 0.01, 5.0)
+    )
+    assert stiff.force[1:] == pytest.approx(5.0 * plain.force[1:], rel=1e-9)  # achieved 9e-12

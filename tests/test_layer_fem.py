@@ -116,6 +116,54 @@ def _sphere_unload(n, side, mesh):
     }
 
 
+INCLUSION = (3e-3, 1e-3, 4e-3, 5.0)  # [m, m, m, -]: radius, top, bottom, modulus ratio
+
+
+def _sphere_over_an_inclusion(n, side, mesh):
+    """A disc 5x stiffer, 3 mm in radius, from 1 to 4 mm deep, right under the sphere:
+    tissuesim's map gives its nodes the inclusion in series under healthy tissue (their
+    own law) while the layer's operator stays the base tissue's; the reference resolves
+    the disc in the layer. The error is that approximation's, reported."""
+    import tempfile
+    from pathlib import Path
+
+    from tissuesim.tissue import maps
+
+    radius, top, bottom, ratio = INCLUSION
+    text = f"""base = "beef-liver-A"
+[[region]]
+name = "inclusion"
+shape = "disc"
+center = ["0mm", "0mm"]
+radius = "{radius * 1e3}mm"
+stiffness_scale = {ratio}
+depth = "{top * 1e3}mm"
+thickness = "{(bottom - top) * 1e3}mm"
+"""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "inclusion.toml"
+        path.write_text(text)
+        tissue_map = maps.load(str(path), lambda name: library.get(name).specific_params())
+    R, d, ramp = 5e-3, 1.5e-3, 0.5
+    history = protocols.ramp_hold(d, d / ramp, 0.3 * ramp, 1e-3)
+    grid = GridSpec(n, n, side / n, thickness=LAYER, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", R), grid=grid)
+    rec = palpate(Palpation(spec, tissue_map.network(grid), history))
+    t = np.linspace(0.0, rec.t[-1], 61)
+    depth = np.interp(t, rec.t, np.maximum(rec["depth_m"], 0.0))
+    e_inf, terms = prony()
+    ref = fem_layer.indent(
+        "sphere", R, t, depth, LAYER, e_inf, terms, nu=0.5, mesh=mesh, inclusion=INCLUSION
+    )
+    plain = fem_layer.indent("sphere", R, t, depth, LAYER, e_inf, terms, nu=0.5, mesh=mesh)
+    force = np.interp(t, rec.t, rec["force_N"])
+    return {
+        "force_error_of_peak": float(np.abs(force - ref.force).max() / ref.force.max()),
+        "reference_stiffening": float(ref.force.max() / plain.force.max()),
+        "tissuesim_stiffening_over_reference_plain": float(force.max() / plain.force.max()),
+    }
+
+
 def compare_with_fem(fine: bool = False) -> dict:
     """Both indenters at the three rates: errors against the reference (the benchmark
     runs it with ``fine=True``: a 48 x 48 grid and the reference's fine mesh)."""
@@ -131,6 +179,7 @@ def compare_with_fem(fine: bool = False) -> dict:
         "sphere": {f"ramp_{r:g}s": _sphere(r, n, 0.016, mesh) for r in RAMPS},
         "punch": {f"ramp_{r:g}s": _punch(r, 3 * n, 0.016, mesh) for r in RAMPS},
         "sphere_unload": _sphere_unload(n, 0.016, mesh),
+        "sphere_over_an_inclusion": _sphere_over_an_inclusion(n, 0.016, mesh),
     }
 
 
@@ -158,3 +207,12 @@ def test_a_sphere_drawn_back_out_of_the_layer_follows_the_finite_element_referen
     row = comparison["sphere_unload"]
     assert row["force_error_of_peak"] < 0.01  # achieved 0.35 %
     assert row["min_force_N"] >= -1e-12  # achieved -1.5e-15 (rounding), never pulling
+
+
+def test_a_sphere_over_a_stiff_inclusion_is_reported_against_the_reference(comparison):
+    """Heterogeneous tissue on the layer is an approximation (docs/layer.md): the
+    inclusion's stiffening is felt, within a bound that states the achieved error."""
+    row = comparison["sphere_over_an_inclusion"]
+    assert row["reference_stiffening"] > 1.2  # the disc matters: achieved 1.60
+    # tissuesim feels 1.32 of it: the operator spreads the load as the base tissue does
+    assert row["force_error_of_peak"] < 0.25  # achieved 17.7 % of peak
