@@ -369,6 +369,17 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
     return code
 
 
+@njit(inline="always", cache=True)
+def _at_rest(i, se, sb):
+    """Element ``i`` exactly at rest: no depth, no branch input, every branch relaxed."""
+    if se[0, i] != 0.0 or se[1, i] != 0.0:
+        return False
+    for j in range(sb.shape[1]):
+        if sb[0, j, i] != 0.0:
+            return False
+    return True
+
+
 @njit(cache=True)
 def free_depths(h, pe, pb, pid, gated, se, sb, which, out):
     """The depth [m] at which each element in ``which`` would carry no force after a
@@ -376,14 +387,10 @@ def free_depths(h, pe, pb, pid, gated, se, sb, which, out):
     no pressure); 0 for an element exactly at rest. Returns False if one did not
     converge."""
     inv_h = 1.0 / h if h > 0.0 else 0.0
-    nb = pb.shape[1]
     for i in range(out.shape[0]):
         if not which[i]:
             continue
-        at_rest = se[0, i] == 0.0 and se[1, i] == 0.0
-        for j in range(nb):
-            at_rest = at_rest and sb[0, j, i] == 0.0
-        if at_rest:
+        if _at_rest(i, se, sb):
             out[i] = 0.0
             continue
         x = free_depth(i, pid[i], -math.inf, h, inv_h, pe, pb, gated, se, sb)
@@ -401,7 +408,6 @@ def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull):
     wrong). An element at rest that stays at depth 0 is skipped (it stays at rest).
     Returns 0 when committed, -1 if a force is not finite."""
     inv_h = 1.0 / h if h > 0.0 else 0.0
-    nb = pb.shape[1]
     count = 0
     for i in range(x.shape[0]):
         p = False
@@ -414,13 +420,9 @@ def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull):
         return count
     total = 0.0
     for i in range(x.shape[0]):
-        if x[i] == 0.0 and se[0, i] == 0.0 and se[1, i] == 0.0:
-            at_rest = True
-            for j in range(nb):
-                at_rest = at_rest and sb[0, j, i] == 0.0
-            if at_rest:  # its tangent is left as it was: no pressed node is at rest
-                se[2, i] = se[3, i] = 0.0
-                continue
+        if x[i] == 0.0 and _at_rest(i, se, sb):  # its tangent is left as it was: no
+            se[2, i] = se[3, i] = 0.0  # pressed node is at rest
+            continue
         f, _ = node(i, pid[i], x[i], h, inv_h, pe, pb, gated, se, sb, True)
         total += f
     return 0 if math.isfinite(total) else -1

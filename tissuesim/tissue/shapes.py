@@ -96,6 +96,16 @@ def lowest_points(shape: Shape, pos: np.ndarray, mat: np.ndarray, x: np.ndarray,
         _polytope(pos, mat, shape.planes, x, y, out, np.empty(len(out)) if work is None else work)
 
 
+@njit(inline="always", cache=True)
+def _world_plane(planes, k, c, mat):
+    """Half-space ``k`` of the geom frame in the world: ``N . p <= off``, ``N = R n``,
+    ``off = o + N . c`` (geom at ``c`` [m] with rotation ``mat`` (9,))."""
+    nx = mat[0] * planes[k, 0] + mat[1] * planes[k, 1] + mat[2] * planes[k, 2]
+    ny = mat[3] * planes[k, 0] + mat[4] * planes[k, 1] + mat[5] * planes[k, 2]
+    nz = mat[6] * planes[k, 0] + mat[7] * planes[k, 1] + mat[8] * planes[k, 2]
+    return nx, ny, nz, planes[k, 3] + nx * c[0] + ny * c[1] + nz * c[2]
+
+
 @njit(cache=True)
 def _sphere(c, radius, x, y, out):
     for i in range(x.shape[0]):
@@ -114,10 +124,7 @@ def _polytope(c, mat, planes, x, y, out, hi):
         hi[i] = math.inf
     for k in range(m):
         # the world plane N . p <= off, N = R n, off = o + N . c
-        nx = mat[0] * planes[k, 0] + mat[1] * planes[k, 1] + mat[2] * planes[k, 2]
-        ny = mat[3] * planes[k, 0] + mat[4] * planes[k, 1] + mat[5] * planes[k, 2]
-        nz = mat[6] * planes[k, 0] + mat[7] * planes[k, 1] + mat[8] * planes[k, 2]
-        off = planes[k, 3] + nx * c[0] + ny * c[1] + nz * c[2]
+        nx, ny, nz, off = _world_plane(planes, k, c, mat)
         if abs(nz) > 1e-12:  # N_z t <= rest: t = (off - nx x - ny y) / nz bounds t
             ax, ay, a0 = -nx / nz, -ny / nz, off / nz  # (a product per node, not a division)
             if nz > 0.0:  # an upper bound
@@ -173,10 +180,7 @@ def _depth_at(kinds, radii, planes, ends, pos, mats, px, py):
             continue
         lo, hi, missed = -math.inf, math.inf, False
         for k in range(ends[g], ends[g + 1]):
-            nx = mat[0] * planes[k, 0] + mat[1] * planes[k, 1] + mat[2] * planes[k, 2]
-            ny = mat[3] * planes[k, 0] + mat[4] * planes[k, 1] + mat[5] * planes[k, 2]
-            nz = mat[6] * planes[k, 0] + mat[7] * planes[k, 1] + mat[8] * planes[k, 2]
-            off = planes[k, 3] + nx * c[0] + ny * c[1] + nz * c[2]
+            nx, ny, nz, off = _world_plane(planes, k, c, mat)
             rest = off - nx * px - ny * py
             if abs(nz) > 1e-12:
                 if nz > 0.0:
