@@ -277,3 +277,59 @@ def test_an_overflowing_tissue_on_the_layer_fails_loudly():
     spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
     with pytest.raises(ModelValidityError, match="outside the model's validity"):
         palpate(Palpation(spec, absurd, protocols.ramp_hold(2e-3, 1e-2, 0.01, 1e-3)))
+
+
+OFFSETS = [(0.05e-3, 0.0), (0.1e-3, 0.03e-3), (0.16e-3, 0.0), (0.3e-3, 0.2e-3), (0.3125e-3, 0.0)]
+
+
+def test_a_small_punch_on_the_layer_presses_the_same_wherever_it_sits():
+    """Sub-cell contact: a 2 mm punch on 0.625 mm cells (3.2 across) moved by fractions of a
+    cell. The partly covered cells are compliances in series (docs/layer.md); with whole
+    cells the same offsets changed the force by -15 % to -28 %."""
+    spec = dict(n=32, side=0.02)
+    history = protocols.ramp_hold(0.5e-3, 1e-3, 0.05, 1e-3)
+    force = [run(Indenter("flat", 2e-3), history, SPRING, at=at, **spec)["force_N"][-1]
+             for at in [(0.0, 0.0), *OFFSETS]]  # fmt: skip
+    change = np.array(force[1:]) / force[0] - 1
+    assert abs(change[2]) < 0.005  # moved by 0.16 mm: achieved -0.37 % (the issue: 2 %)
+    assert np.abs(change).max() < 0.02  # achieved 1.4 %
+
+
+def _slide(hold: float, monkeypatch) -> np.ndarray:
+    """A 2 mm punch held 0.5 mm deep in linear tissue, slid by one cell along x in 0.4 s
+    (1.6 um a step): the contact force [N] every step."""
+    from tissuesim.tissue import quasistatic
+
+    monkeypatch.setattr(quasistatic, "COVER_HOLD", hold)
+    h, cell, d = 1e-3, 0.02 / 32, 0.5e-3
+    grid = GridSpec(32, 32, cell, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", 2e-3), grid=grid)
+    t = np.arange(-0.1, 0.5 + h / 2, h)
+    p = np.zeros((t.size, 3))
+    p[:, 2] = -np.interp(t, [-0.1, 0.0, 0.1], [-0.5e-3, 0.0, d])
+    p[:, 0] = np.interp(t, [0.1, 0.5], [0.0, cell])
+    session = Session(spec, SPRING)
+    forces = []
+
+    class Watch(Sensor):
+        columns = ()
+
+        def read(self, session, out):
+            forces.append(session.tissue.contact_force)
+
+    session.run(KinematicDriver(ContactPath(t, p)), sensors=[Watch()])
+    return np.array(forces)
+
+
+def test_the_held_covered_fractions_follow_the_exact_ones_under_a_sliding_punch(monkeypatch):
+    """The layer keeps each covered fraction until it changes by 1/256 (an arm's jitter
+    would otherwise cost a contact solve every step): against fractions found afresh every
+    step, the force of a punch slid across a cell stays within a fraction of a percent and
+    moves in steps of a fraction of a percent (whole cells: 15 %)."""
+    exact = _slide(1e-12, monkeypatch)
+    held = _slide(1.0 / 256, monkeypatch)
+    sliding = slice(len(exact) - 400, None)
+    peak = exact.max()
+    assert np.abs(held - exact).max() < 0.003 * peak  # achieved 0.084 %
+    assert np.abs(np.diff(held[sliding])).max() < 0.003 * peak  # achieved 0.095 % a step
+    assert np.ptp(exact[sliding]) > 0.005 * peak  # the slide changes the force: 0.95 %

@@ -293,8 +293,25 @@ class Layer:
         self._steady_steps = 0  # steps the contact set has held
         self._rigid_cache = None  # (active, (gram_inv, Z, U)): the last rigid responses
         self._predictions = 0
+        self.series = np.zeros(n)  # series compliance of partly covered cells [-]
+        self._fraction = np.ones(n)  # their covered fractions
+        self._series_changed = False
         self.iterations = 0  # conjugate-gradient iterations so far (for benchmarks)
         self.solves = 0
+
+    def set_series(self, fraction: np.ndarray) -> None:
+        """The cells' covered fractions ``f`` (1: whole, as by default): a cell the
+        indenter covers in part presses with ``f`` of its area, which the contact sees as
+        a compliance in series with the cell, ``c = G_jj (1 - f) / f`` (0 for a whole
+        cell, unbounded as ``f -> 0``), so that the force is continuous in the indenter's
+        lateral position (docs/layer.md)."""
+        self._series_changed = not _same(fraction, self._fraction)
+        if self._series_changed:
+            self._fraction[:] = fraction
+            with np.errstate(divide="ignore", invalid="ignore"):
+                c = self.kernel[0, 0] * (1.0 - fraction) / fraction
+            self.series[:] = np.where(fraction > 0, c, 0.0)
+            self._rigid_cache = None  # the set's rigid responses include it
 
     def apply(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``G x``: surface depths [m] from equivalent depths ``x`` [m], ``(n,)``."""
@@ -311,13 +328,15 @@ class Layer:
         return np.where(active, self._P().ravel(), 0.0)
 
     def solve_set(self, active: np.ndarray, s: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Equivalent depths on ``active`` [m] such that ``(G x)_A = s_A``, the others held
-        at their value in ``x`` (updated in place, warm start on ``active``); returns
+        """Equivalent depths on ``active`` [m] such that ``(G x)_A + c_A x_A = s_A`` (``c``
+        the series compliance of partly covered cells, :meth:`set_series`), the others
+        held at their value in ``x`` (updated in place, warm start on ``active``); returns
         ``G x`` [m]. Conjugate gradients on the contact set, preconditioned by the
         inverse of G's circulant."""
         self.solves += 1
+        c = self.series
         u = self.apply(x)
-        r = np.where(active, s - u, 0.0)
+        r = np.where(active, s - u - c * x, 0.0)
         scale = max(float(np.max(np.abs(np.where(active, s, 0.0)))), 1e-300)
         tol = CG_TOLERANCE * scale
         if np.max(np.abs(r)) <= tol:
@@ -328,6 +347,7 @@ class Layer:
         gp = np.empty(self.n)
         for _ in range(CG_ITERATIONS):
             self.apply(p, gp)
+            gp += c * p
             self.iterations += 1
             gp[~active] = 0.0  # the product restricted to the set; u gets it whole
             alpha = rz / float(p @ gp)
@@ -408,7 +428,7 @@ class Layer:
     def _predict(self, target, x, active, lower, tol) -> np.ndarray | None:
         """The surface ``G x`` [m] if the rigid-motion prediction solves this step
         exactly (``x`` updated), else None (``x`` warm-started by the prediction)."""
-        if not self._has_last or not _same(active, self._last_active):
+        if not self._has_last or not _same(active, self._last_active) or self._series_changed:
             return None
         rigid = self._rigid(active)
         if rigid is None:

@@ -47,13 +47,17 @@ from tissuesim.tissue.base import Tissue
 from tissuesim.tissue.grid import GridSpec
 from tissuesim.tissue.layer import Layer
 from tissuesim.tissue.membrane import Membrane
-from tissuesim.tissue.shapes import lowest_points, outline_coverage, shape_of
+from tissuesim.tissue.shapes import lowest_points, outline_coverage, outline_depths, shape_of
 
 STEM_REACH = 1e-3
 """[m] height above the undeformed surface below which the indenter's other geoms (its stem)
 are part of its surface: higher, they cannot reach a node (the layer's surface rises by a
 fraction of a millimetre at most beside an indenter)."""
 
+COVER_HOLD = 1.0 / 256
+"""The layer's covered fractions are held until they change by more than this, and a
+sliver below it does not press: under an arm's sub-micrometre jitter the outline's
+fractions would otherwise change every step, and each change costs a contact solve."""
 IMPLICIT_TENDONS = ("tissue/implicit_fz", "tissue/implicit_tx", "tissue/implicit_ty")
 HFIELD = "tissue/surface"
 
@@ -150,7 +154,9 @@ class QuasiStaticTissue(Tissue):
             self.layer = Layer(grid.nx, grid.ny, grid.cell, grid.thickness, grid.poisson,
                                grid.specimen_height)  # fmt: skip
             self._lower = np.zeros(n)  # free depths this step [m]
-            self._xeq = np.zeros(n)  # equivalent depths being solved for [m]
+            self._lower_y = np.zeros(n)  # the same as the operator sees them (f x) [m]
+            self._xeq = np.zeros(n)  # the elements' equivalent depths [m]
+            self._yeq = np.zeros(n)  # the operator's (f x), being solved for [m]
             self._u = np.zeros(n)  # surface depths [m]
             self._k = np.zeros(n)  # each node's share of the contact stiffness [N/m]
             self._pull = np.zeros(n, dtype=np.bool_)
@@ -164,6 +170,14 @@ class QuasiStaticTissue(Tissue):
         self._cells = np.zeros(n, dtype=np.int64)  # the cells its outline crosses
         self._n_cells = 0
         self._fraction, self._depth = np.empty(n), np.empty(n)
+        self._held = np.ones(n)  # the layer's covered fractions, held (_footprint_cells)
+        self._pressed = np.zeros(n, dtype=np.bool_)  # each outline cell's, when found
+        self._points = np.empty((2, n))  # each outline cell's pressed point nearest its centre
+        self._pose = np.full(12, np.nan)  # the face's pose when the fractions were found
+        self._near_held: tuple = ()  # and which other geoms were near the surface
+        geoms = [self.face] + [g for g, _, _ in self._others]  # how far from it they reach:
+        offsets = np.linalg.norm(model.geom_pos[geoms] - model.geom_pos[self.face], axis=1)
+        self._lever = float(np.max(offsets + model.geom_rbound[geoms]))
         self._near = []
 
     def _implicit_setup(self, model: mujoco.MjModel):
@@ -214,23 +228,58 @@ class QuasiStaticTissue(Tissue):
         np.negative(low, out=out)  # surface at z = 0: depth = -height
         self._near = near  # the other geoms near the surface (for the outline)
 
-    def _footprint_cells(self, d: mujoco.MjData) -> int:
-        """Sub-cell footprint (columns): a cell the indenter's outline crosses presses with
-        the fraction of its area the indenter covers, at the indenter's depth there
+    def _footprint_cells(self, d: mujoco.MjData, hold: float = 0.0) -> int:
+        """Sub-cell footprint: a cell the indenter's outline crosses presses with the
+        fraction of its area the indenter covers, at the indenter's depth there
         (:func:`~tissuesim.tissue.shapes.outline_coverage`), so that the force is
-        continuous in the indenter's lateral position. Returns how many such cells."""
-        self._cover[self._cells[: self._n_cells]] = 1.0  # last step's cells back to whole
+        continuous in the indenter's lateral position. Returns how many such cells.
+
+        With ``hold`` > 0 (the layer), the fractions change only by more than ``hold``
+        each, a cell covered less than that presses not at all, and while the outline's
+        cells stay the same and no point of the indenter has moved by ``hold / 4`` of a
+        cell since the fractions were found, they are kept (only the depths follow):
+        each change of a fraction costs the layer a contact solve, and an arm's jitter
+        would change them every step. A fraction is then within ``1.5 hold`` of the
+        covered area (where the indenter's side is steep; where it is shallow, its depth
+        at that cell is within the same motion of zero)."""
+        last = self._cells[: self._n_cells].copy()
         count = _outline_cells(self.surface, self.grid.nx, self.grid.ny, self._cells)
         self._n_cells = count
-        if count:
-            cells = self._cells[:count]
-            fraction, depth = self._fraction[:count], self._depth[:count]
-            shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
-            shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
-            outline_coverage(shapes, self._x, self._y, cells, self.grid.cell, fraction, depth)
-            self.surface[cells] = depth
-            self._cover[cells] = fraction
+        cells = self._cells[:count]
+        near = tuple(g for g, _ in self._near)
+        same = hold > 0.0 and near == self._near_held and np.array_equal(cells, last)
+        self._cover[last] = 1.0  # last step's cells back to whole
+        if not count:
+            return 0
+        fraction, depth = self._fraction[:count], self._depth[:count]
+        shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
+        shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
+        points = self._points[:, :count]
+        pressed = self._pressed[:count]
+        if (same and self._moved(d) < 0.25 * hold * self.grid.cell
+                and outline_depths(shapes, self.surface, cells, points, pressed, depth)):
+            fraction[:] = self._held[cells]
+        else:
+            was = self._held[cells]
+            self._held[last] = 1.0  # a cell off the outline is whole (or not reached)
+            outline_coverage(shapes, self._x, self._y, cells, self.grid.cell, fraction, depth,
+                             points)  # fmt: skip
+            np.greater(depth, 0.0, out=pressed)
+            if hold > 0.0:
+                fraction[:] = np.where(np.abs(fraction - was) <= hold, was, fraction)
+                fraction[fraction < hold] = 0.0
+                self._pose[:3], self._pose[3:] = d.geom_xpos[self.face], d.geom_xmat[self.face]
+                self._near_held = near
+            self._held[cells] = fraction
+        depth[fraction == 0.0] = -np.inf
+        self.surface[cells] = depth
+        self._cover[cells] = fraction
         return count
+
+    def _moved(self, d: mujoco.MjData) -> float:
+        """A bound [m] on how far any point of the indenter has moved since
+        :meth:`_footprint_cells` last found the fractions."""
+        return _moved(d.geom_xpos[self.face], d.geom_xmat[self.face], self._pose, self._lever)
 
     def _advance(self, m: mujoco.MjModel, d: mujoco.MjData, h: float) -> None:
         self._indenter_surface(d, self._x, self._y, self.surface, self._low, self._high,
@@ -238,7 +287,7 @@ class QuasiStaticTissue(Tissue):
         e = self.elements
         tangent = e.se[4]
         if self.layer is not None:
-            pressing, tangent = self._advance_layer(h)
+            pressing, tangent = self._advance_layer(d, h)
         elif self.membrane is None:
             outline = self._footprint_cells(d)
             code = kernel.contact_advance(self.surface, h, *self._kernel_args)
@@ -272,36 +321,45 @@ class QuasiStaticTissue(Tissue):
         if self._implicit is not None:
             self._set_implicit(m, d)
 
-    def _advance_layer(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+    def _advance_layer(self, d: mujoco.MjData, h: float) -> tuple[np.ndarray, np.ndarray]:
         """One step of the layer (:meth:`Layer.contact`): its pressing forces [N] and
         each node's share of the contact stiffness [N/m]. A node's element works on its
-        equivalent depth; the surface it shows is ``G x``."""
+        equivalent depth; the surface it shows is ``G y``, ``y = f x`` the depth the
+        operator sees (``f`` the cell's covered fraction: 1 but on the outline)."""
         e = self.elements
         args = (h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb)
+        f = self._cover
+        self._footprint_cells(d, COVER_HOLD)  # the outline's cells are covered in part:
+        self.layer.set_series(f)  # a compliance in series with each
 
         def free_depth(mask):
             if not kernel.free_depths(*args, mask, self._lower):
                 raise SimulationError("a free node of the layer did not converge")
+            np.multiply(self._lower, f, out=self._lower_y)
 
-        def commit(x, active):
-            code = kernel.layer_commit(x, *args, active, self._pull)
+        def commit(y, active):
+            # an uncovered outline cell is free, at its free depth
+            _equivalent(y, f, self._lower, self._xeq)
+            code = kernel.layer_commit(self._xeq, *args, active, self._pull)
             if code < 0:
-                raise ModelValidityError(overflow_message(x))
+                raise ModelValidityError(overflow_message(self._xeq))
             return self._pull if code else None
 
-        x = self._xeq
-        np.multiply(e.rate, h, out=x)  # warm start: the last step's rate carried on
-        x += e.x0
-        u, active = self.layer.contact(self.surface, x, self.in_contact != 0, self._lower,
+        y = self._yeq
+        np.multiply(e.rate, h, out=y)  # warm start: the last step's rate carried on
+        y += e.x0
+        y *= f
+        u, active = self.layer.contact(self.surface, y, self.in_contact != 0, self._lower_y,
                                        free_depth, commit)  # fmt: skip
         self._u[:] = u
         self.in_contact[:] = active
-        self._totals[:] = e.force.sum(), u.max()
-        self.max_strain = float(x.max()) / self.layer.height
+        pressing = np.where(active, e.force * f, 0.0)
+        self._totals[:] = pressing.sum() + np.where(active, 0.0, e.force).sum(), u.max()
+        self.max_strain = float(e.x0.max()) / self.layer.height
         self.edge_contact = self.edge_contact or bool(active[self._edge].any())
         # dF/dd of a flat indenter: each pressed node's tangent times its response
-        np.multiply(e.se[4], self.layer.unit_response(active), out=self._k)
-        return np.where(active, e.force, 0.0), self._k
+        np.multiply(e.se[4] * f, self.layer.unit_response(active), out=self._k)
+        return pressing, self._k
 
     def notes(self) -> list[str]:
         notes = []
@@ -358,24 +416,47 @@ def _lowest_offset(model: mujoco.MjModel, g: int):
 
 
 @njit(cache=True)
+def _equivalent(y, f, lower, x):
+    """The elements' equivalent depths ``x = y / f`` [m] from the layer's ``y``; a cell
+    not covered at all (``f = 0``) is free, at its free depth ``lower``."""
+    for i in range(y.shape[0]):
+        x[i] = y[i] / f[i] if f[i] > 0.0 else lower[i]
+
+
+@njit(cache=True)
+def _moved(pos, mat, pose, lever):
+    """``|dp| + |dR|_F lever`` [m] from ``pose`` (position, then rotation (9,)): a bound
+    on the motion of a body's points within ``lever`` [m] of ``pos``."""
+    dp = dr = 0.0
+    for k in range(3):
+        dp += (pos[k] - pose[k]) ** 2
+    for k in range(9):
+        dr += (mat[k] - pose[3 + k]) ** 2
+    return math.sqrt(dp) + math.sqrt(dr) * lever
+
+
+@njit(cache=True)
 def _outline_cells(surface, nx, ny, out):
     """The cells the indenter's outline crosses: a node one of whose eight neighbours
     differs from it in having the indenter above it (finite ``surface``; diagonal ones
     too: a corner may cross a cell whose four neighbours agree), into ``out``; returns how
     many."""
+    n = surface.shape[0]
+    above = np.empty(n, dtype=np.bool_)
     finite = 0
-    for k in range(surface.shape[0]):  # all under the indenter, or none: no outline (fast)
-        finite += math.isfinite(surface[k])
-    if finite == 0 or finite == surface.shape[0]:
+    for k in range(n):  # all under the indenter, or none: no outline (fast)
+        above[k] = math.isfinite(surface[k])
+        finite += above[k]
+    if finite == 0 or finite == n:
         return 0
     count = 0
     for j in range(ny):
         for i in range(nx):
-            here = math.isfinite(surface[j * nx + i])
+            here = above[j * nx + i]
             edge = False
             for dj in range(max(j - 1, 0), min(j + 2, ny)):
                 for di in range(max(i - 1, 0), min(i + 2, nx)):
-                    edge = edge or math.isfinite(surface[dj * nx + di]) != here
+                    edge = edge or above[dj * nx + di] != here
             if edge:
                 out[count] = j * nx + i
                 count += 1

@@ -17,6 +17,7 @@ its lower end is the indenter's lowest point there. Everything is computed
 from the geom's world pose each step, so tilt and lateral motion come free.
 """
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -31,6 +32,13 @@ POLYTOPE, SPHERE = 0, 1
 COVERAGE_BISECTIONS = 10
 """Bisections of each end of a cell's pressed line (:func:`outline_coverage`): 1/1024 of a
 cell."""
+
+_GRID = (np.arange(7) - 3) / 6.0
+SAMPLES = np.array(
+    sorted(((a, b) for a in _GRID for b in _GRID), key=lambda q: (q[0] ** 2 + q[1] ** 2, q))
+)
+"""The 7 x 7 points of a cell, side to side, in cells from its centre, nearest first
+(:func:`outline_coverage` looks for the pressed point nearest the centre)."""
 
 CYLINDER_FACETS = 48
 """Side planes of a cylinder's prism: ``r (1 / cos(pi / 48) - 1)`` = 0.2 % of its radius."""
@@ -143,11 +151,13 @@ def _polytope(c, mat, planes, x, y, out, hi):
 
 
 def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarray,
-                     cell: float, fraction: np.ndarray, depth: np.ndarray) -> None:  # fmt: skip
+                     cell: float, fraction: np.ndarray, depth: np.ndarray,
+                     points: np.ndarray | None = None) -> None:  # fmt: skip
     """For the grid cells ``cells`` the indenter's outline crosses (centres ``x, y`` [m],
     side ``cell`` [m]): the fraction of each cell the indenter presses (below the
     undeformed surface z = 0) into ``fraction``, and its depth [m] at the pressed point
-    nearest the centre into ``depth`` (-inf where it presses none of the cell).
+    nearest the centre into ``depth`` (-inf where it presses none of the cell), that
+    point's (x, y) [m] into ``points`` (``(2, len(cells))``) if given.
     ``shapes``: the indenter's geoms as ``(Shape, pos, mat)`` (MuJoCo's ``geom_xpos``,
     ``geom_xmat``), its face and, when it is near the surface, its stem.
 
@@ -156,22 +166,67 @@ def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarr
     its ends bisected to 1/1024 of a cell). That is exact for an outline along the grid,
     corners included, and continuous in the indenter's position for any outline.
     """
-    kinds = np.array([sh.kind for sh, _, _ in shapes], dtype=np.int64)
-    radii = np.array([sh.radius for sh, _, _ in shapes])
-    planes = np.vstack([sh.planes for sh, _, _ in shapes] + [np.zeros((0, 4))])
-    ends = np.cumsum([0] + [len(sh.planes) for sh, _, _ in shapes]).astype(np.int64)
+    points = np.empty((2, cells.shape[0])) if points is None else points
+    _coverage(*_pack(shapes), x, y, cells, cell, fraction, depth, points)
+
+
+def outline_depths(shapes: list, surface: np.ndarray, cells: np.ndarray, points: np.ndarray,
+                   pressed: np.ndarray, depth: np.ndarray) -> bool:  # fmt: skip
+    """The indenter's depth [m] at the outline's cells ``cells`` into ``depth``: over the
+    cell's centre (``surface``, where finite) or at the pressed point nearest it that
+    :func:`outline_coverage` found (``points``); ``shapes`` as for that function. Returns
+    whether each cell is still pressed (depth > 0) where it was, as ``pressed`` says."""
+    return _outline_depths(*_pack(shapes), surface, cells, points, pressed, depth)
+
+
+def _pack(shapes: list) -> tuple:
+    """The geoms' shapes as the compiled functions take them: kinds, radii, their
+    half-spaces in the world (``N . p <= off`` rows), where each geom's end, centres."""
     pos = np.array([p for _, p, _ in shapes], dtype=float).reshape(-1, 3)
     mats = np.array([m for _, _, m in shapes], dtype=float).reshape(-1, 9)
-    _coverage(kinds, radii, planes, ends, pos, mats, x, y, cells, cell, fraction, depth)
+    kinds, radii, planes, ends = _packed_shapes(tuple(sh for sh, _, _ in shapes))
+    world = np.empty_like(planes)
+    _world_planes(planes, ends, pos, mats, world)
+    return kinds, radii, world, ends, pos
+
+
+@functools.lru_cache(maxsize=16)
+def _packed_shapes(shapes: tuple) -> tuple:
+    """``(kinds, radii, planes, ends)`` of the shapes (each indenter has a few sets:
+    its face, with its stem when near the surface)."""
+    kinds = np.array([sh.kind for sh in shapes], dtype=np.int64)
+    radii = np.array([sh.radius for sh in shapes])
+    planes = np.vstack([sh.planes for sh in shapes] + [np.zeros((0, 4))])
+    ends = np.cumsum([0] + [len(sh.planes) for sh in shapes]).astype(np.int64)
+    return kinds, radii, planes, ends
 
 
 @njit(cache=True)
-def _depth_at(kinds, radii, planes, ends, pos, mats, px, py):
+def _world_planes(planes, ends, pos, mats, out):
+    for g in range(pos.shape[0]):
+        for k in range(ends[g], ends[g + 1]):
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = _world_plane(planes, k, pos[g], mats[g])
+
+
+@njit(cache=True)
+def _outline_depths(kinds, radii, planes, ends, pos, surface, cells, points, pressed, depth):
+    same = True
+    for m in range(cells.shape[0]):
+        d = surface[cells[m]]
+        if not math.isfinite(d):
+            d = _depth_at(kinds, radii, planes, ends, pos, points[0, m], points[1, m])
+        depth[m] = d
+        same = same and (d > 0.0) == pressed[m]
+    return same
+
+
+@njit(cache=True)
+def _depth_at(kinds, radii, planes, ends, pos, px, py):
     """The indenter's depth [m] below z = 0 over the point (px, py) [m] (-inf: not over):
-    the deepest of its geoms there."""
+    the deepest of its geoms there (``planes`` in the world, :func:`_pack`)."""
     best = -math.inf
     for g in range(kinds.shape[0]):
-        c, mat = pos[g], mats[g]
+        c = pos[g]
         if kinds[g] == SPHERE:
             r = radii[g]
             rho2 = (px - c[0]) ** 2 + (py - c[1]) ** 2
@@ -180,7 +235,7 @@ def _depth_at(kinds, radii, planes, ends, pos, mats, px, py):
             continue
         lo, hi, missed = -math.inf, math.inf, False
         for k in range(ends[g], ends[g + 1]):
-            nx, ny, nz, off = _world_plane(planes, k, c, mat)
+            nx, ny, nz, off = planes[k, 0], planes[k, 1], planes[k, 2], planes[k, 3]
             rest = off - nx * px - ny * py
             if abs(nz) > 1e-12:
                 if nz > 0.0:
@@ -195,14 +250,14 @@ def _depth_at(kinds, radii, planes, ends, pos, mats, px, py):
 
 
 @njit(cache=True)
-def _end(kinds, radii, planes, ends, pos, mats, px, py, dx, dy, inner, outer):
+def _end(kinds, radii, planes, ends, pos, px, py, dx, dy, inner, outer):
     """The pressed interval's end on the line (px, py) + t (dx, dy) between ``inner``
     (pressed) and ``outer`` (the cell's side) [m]: ``outer`` if pressed, else bisected."""
-    if _depth_at(kinds, radii, planes, ends, pos, mats, px + outer * dx, py + outer * dy) > 0:
+    if _depth_at(kinds, radii, planes, ends, pos, px + outer * dx, py + outer * dy) > 0:
         return outer
     for _ in range(COVERAGE_BISECTIONS):
         mid = 0.5 * (inner + outer)
-        if _depth_at(kinds, radii, planes, ends, pos, mats, px + mid * dx, py + mid * dy) > 0:
+        if _depth_at(kinds, radii, planes, ends, pos, px + mid * dx, py + mid * dy) > 0:
             inner = mid
         else:
             outer = mid
@@ -210,29 +265,28 @@ def _end(kinds, radii, planes, ends, pos, mats, px, py, dx, dy, inner, outer):
 
 
 @njit(cache=True)
-def _coverage(kinds, radii, planes, ends, pos, mats, x, y, cells, cell, fraction, depth):
+def _coverage(kinds, radii, planes, ends, pos, x, y, cells, cell, fraction, depth, points):
     half = 0.5 * cell
     for m in range(cells.shape[0]):
         i = cells[m]
         # the pressed point nearest the centre: the centre, or the nearest of 7 x 7 samples
         # from side to side (a sliver along a side is seen on it)
         ax, ay = x[i], y[i]
-        d = _depth_at(kinds, radii, planes, ends, pos, mats, ax, ay)
+        d = _depth_at(kinds, radii, planes, ends, pos, ax, ay)
         if not d > 0.0:
-            best = math.inf
-            for a in range(7):
-                for b in range(7):
-                    sx = x[i] + (a - 3) * cell / 6.0
-                    sy = y[i] + (b - 3) * cell / 6.0
-                    ds = _depth_at(kinds, radii, planes, ends, pos, mats, sx, sy)
-                    r2 = (sx - x[i]) ** 2 + (sy - y[i]) ** 2
-                    if ds > 0.0 and r2 < best:
-                        best, ax, ay, d = r2, sx, sy, ds
+            for k in range(SAMPLES.shape[0]):  # nearest first: the first pressed is it
+                sx = x[i] + SAMPLES[k, 0] * cell
+                sy = y[i] + SAMPLES[k, 1] * cell
+                ds = _depth_at(kinds, radii, planes, ends, pos, sx, sy)
+                if ds > 0.0:
+                    ax, ay, d = sx, sy, ds
+                    break
+        points[0, m], points[1, m] = ax, ay
         if not d > 0.0:
             fraction[m], depth[m] = 0.0, -math.inf
             continue
         # the pressed parts of the lines through it, within the cell (offsets in [m])
-        args = (kinds, radii, planes, ends, pos, mats, ax, ay)
+        args = (kinds, radii, planes, ends, pos, ax, ay)
         right = _end(*args, 1.0, 0.0, 0.0, x[i] + half - ax)
         left = _end(*args, 1.0, 0.0, 0.0, x[i] - half - ax)
         up = _end(*args, 0.0, 1.0, 0.0, y[i] + half - ay)
