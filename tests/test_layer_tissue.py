@@ -295,19 +295,20 @@ def test_a_small_punch_on_the_layer_presses_the_same_wherever_it_sits():
     assert np.abs(change).max() < 0.02  # achieved 1.4 %
 
 
-def _slide(hold: float, monkeypatch) -> np.ndarray:
-    """A 2 mm punch held 0.5 mm deep in linear tissue, slid by one cell along x in 0.4 s
-    (1.6 um a step): the contact force [N] every step."""
+def _drive(hold, monkeypatch, lateral, seconds, x0=0.1e-3):
+    """A 2 mm punch pressed 0.5 mm deep into linear tissue in 0.1 s at ``x0`` [m] from the
+    patch centre, then moved along x by ``lateral(t)`` [m] for ``seconds`` [s], covered
+    fractions held by ``hold``: the contact force [N] every step and the tissue."""
     from tissuesim.tissue import quasistatic
 
     monkeypatch.setattr(quasistatic, "COVER_HOLD", hold)
-    h, cell, d = 1e-3, 0.02 / 32, 0.5e-3
-    grid = GridSpec(32, 32, cell, coupling="layer")
+    h, d = 1e-3, 0.5e-3
+    grid = GridSpec(32, 32, 0.02 / 32, coupling="layer")
     spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", 2e-3), grid=grid)
-    t = np.arange(-0.1, 0.5 + h / 2, h)
+    t = np.arange(-0.1, 0.1 + seconds + h / 2, h)
     p = np.zeros((t.size, 3))
     p[:, 2] = -np.interp(t, [-0.1, 0.0, 0.1], [-0.5e-3, 0.0, d])
-    p[:, 0] = np.interp(t, [0.1, 0.5], [0.0, cell])
+    p[:, 0] = x0 + np.where(t > 0.1, lateral(t - 0.1), 0.0)
     session = Session(spec, SPRING)
     forces = []
 
@@ -318,18 +319,43 @@ def _slide(hold: float, monkeypatch) -> np.ndarray:
             forces.append(session.tissue.contact_force)
 
     session.run(KinematicDriver(ContactPath(t, p)), sensors=[Watch()])
-    return np.array(forces)
+    return np.array(forces), session.tissue
 
 
 def test_the_held_covered_fractions_follow_the_exact_ones_under_a_sliding_punch(monkeypatch):
-    """The layer keeps each covered fraction until it changes by 1/256 (an arm's jitter
-    would otherwise cost a contact solve every step): against fractions found afresh every
+    """The layer keeps each covered fraction until it changes by 1/256 and does not look
+    again while the indenter has moved by less than a quarter of that (an arm's jitter
+    would otherwise cost a contact solve every step). Against fractions found afresh every
     step, the force of a punch slid across a cell stays within a fraction of a percent and
-    moves in steps of a fraction of a percent (whole cells: 15 %)."""
-    exact = _slide(1e-12, monkeypatch)
-    held = _slide(1.0 / 256, monkeypatch)
-    sliding = slice(len(exact) - 400, None)
-    peak = exact.max()
-    assert np.abs(held - exact).max() < 0.003 * peak  # achieved 0.084 %
-    assert np.abs(np.diff(held[sliding])).max() < 0.003 * peak  # achieved 0.095 % a step
-    assert np.ptp(exact[sliding]) > 0.005 * peak  # the slide changes the force: 0.95 %
+    moves in steps of a fraction of a percent (whole cells: 15 %): at 1.6 um a step (the
+    coverage is found every step) and at 0.2 um a step (found every third step, the edges
+    crossing a row of centres in between)."""
+    cell = 0.02 / 32
+    # a cell in 0.4 s; 0.16 mm in 0.8 s from where both edges cross a row of centres
+    for seconds, span, x0 in ((0.4, cell, 0.1e-3), (0.8, 0.16e-3, -0.0825e-3)):
+        slide = lambda t, span=span, seconds=seconds: span * t / seconds  # noqa: E731
+        exact, _ = _drive(1e-12, monkeypatch, slide, seconds, x0)
+        held, tissue = _drive(1.0 / 256, monkeypatch, slide, seconds, x0)
+        sliding = slice(len(exact) - int(seconds * 1e3), None)
+        peak = exact.max()
+        assert np.abs(held - exact).max() < 0.003 * peak  # achieved 0.066 %, 0.080 %
+        assert np.abs(np.diff(held[sliding])).max() < 0.003 * peak  # achieved 0.095 %, 0.11 %
+        assert np.ptp(exact[sliding]) > 5e-4 * peak  # the force does change: 0.95 %, 0.11 %
+
+
+def test_a_jittering_punch_costs_the_layer_no_coverage_and_no_solve(monkeypatch):
+    """An arm's sub-micrometre jitter (here 0.2 um along x at 50 Hz) about a held punch:
+    the outline's coverage is not looked at again and the contact set moves by its
+    rigid-motion responses without a solve, where fractions found afresh every step
+    would cost both every step; the force is the same."""
+    jitter = lambda t: 0.2e-6 * np.sin(2 * np.pi * 50 * t)  # noqa: E731
+    runs = {}
+    for hold in (1e-12, 1.0 / 256):
+        forces, tissue = _drive(hold, monkeypatch, jitter, 0.0)
+        outline, solves = tissue.outline_updates, tissue.layer.solves
+        forces, tissue = _drive(hold, monkeypatch, jitter, 0.3)
+        runs[hold] = (forces, tissue.outline_updates - outline, tissue.layer.solves - solves)
+    (exact, exact_outline, exact_solves), (held, outline, solves) = runs.values()
+    assert exact_outline == 300 and exact_solves > 250  # achieved 300 and 271
+    assert outline == 0 and solves <= 2  # achieved 0 and 1 (the prediction's refresh)
+    assert np.abs(held - exact).max() < 1e-3 * exact.max()  # achieved 1.2e-4

@@ -34,7 +34,6 @@ its tension T, a few N/m) stays explicit.
 """
 
 import math
-import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
@@ -58,44 +57,41 @@ COVER_HOLD = 1.0 / 256
 """The layer's covered fractions are held until they change by more than this, and a
 sliver below it does not press: under an arm's sub-micrometre jitter the outline's
 fractions would otherwise change every step, and each change costs a contact solve."""
-IMPLICIT_TENDONS = ("tissue/implicit_fz", "tissue/implicit_tx", "tissue/implicit_ty")
-HFIELD = "tissue/surface"
+IMPLICIT_TENDONS = ("implicit_fz", "implicit_tx", "implicit_ty")  # in the model "tissue"
+HFIELD = "surface"
 
 
-def insert_surface(root: ET.Element, grid: GridSpec, arm_joints: list[str],
-                   timestep: float) -> None:  # fmt: skip
-    """Put the quasi-static tissue's MuJoCo parts into a composed scene's XML tree.
+def insert_surface(root, grid: GridSpec, arm_joints: list[str], timestep: float) -> None:
+    """Put the quasi-static tissue's MuJoCo parts into a composed scene (its dm_control
+    root), as a model of its own named ``tissue`` attached to the ``tissue`` body.
 
-    The ``tissue`` body's placeholder block becomes a visual-only height field
-    of the node grid (the surface for MuJoCo's viewer and ``scene --export``;
-    :meth:`QuasiStaticTissue.update_visual` refreshes it); for an arm, the
-    three implicit-coupling tendons over ``arm_joints`` (coefficients 0 until
-    contact, damping ``timestep`` [s]).
+    The body's placeholder block becomes a visual-only height field of the node grid
+    (the surface for MuJoCo's viewer and ``scene --export``;
+    :meth:`QuasiStaticTissue.update_visual` refreshes it); for an arm, the three
+    implicit-coupling tendons over ``arm_joints`` (coefficients 0 until contact,
+    damping ``timestep`` [s]).
     """
-    tissue = root.find(".//body[@name='tissue']")
-    for placeholder in tissue.findall("geom"):
-        tissue.remove(placeholder)
+    from dm_control import mjcf  # imported by tissuesim.scene, which calls this
+
+    body = root.find("body", "tissue")
+    for placeholder in list(body.geom):
+        placeholder.remove()
+    part = mjcf.RootElement(model="tissue")  # its names: "tissue/..."
     sx, sy = (float((grid.nx - 1) * grid.cell / 2), float((grid.ny - 1) * grid.cell / 2))
     depth = float(grid.thickness)
     if grid.nx >= 2 and grid.ny >= 2:  # MuJoCo height fields need 2 x 2 samples
-        asset = root.find("asset")
-        if asset is None:
-            asset = ET.SubElement(root, "asset")
-        ET.SubElement(asset, "hfield", name=HFIELD, nrow=str(grid.ny), ncol=str(grid.nx),
-                      size=f"{sx!r} {sy!r} {depth!r} {depth / 10!r}",
-                      elevation=" ".join(["1"] * grid.n))  # fmt: skip
-        ET.SubElement(tissue, "geom", name=HFIELD, type="hfield", hfield=HFIELD,
-                      pos=f"0 0 {-depth!r}", contype="0", conaffinity="0",
-                      material="tissue")  # fmt: skip
-    if not arm_joints:
-        return
-    tendon = root.find("tendon")
-    if tendon is None:
-        tendon = ET.SubElement(root, "tendon")
-    for name in IMPLICIT_TENDONS:
-        fixed = ET.SubElement(tendon, "fixed", name=name, damping=repr(float(timestep)))
-        for joint in arm_joints:
-            ET.SubElement(fixed, "joint", joint=joint, coef="0")
+        size = [sx, sy, depth, depth / 10]
+        field = part.asset.add("hfield", name=HFIELD, nrow=grid.ny, ncol=grid.nx, size=size,
+                               elevation=np.ones(grid.n))  # fmt: skip
+        part.worldbody.add("geom", name=HFIELD, type="hfield", hfield=field,
+                           pos=[0.0, 0.0, -depth], contype=0, conaffinity=0,
+                           material=root.find("material", "tissue"))  # fmt: skip
+    joints = [root.find("joint", name) for name in arm_joints]
+    for name in IMPLICIT_TENDONS if joints else ():
+        fixed = part.tendon.add("fixed", name=name, damping=float(timestep))
+        for joint in joints:
+            fixed.add("joint", joint=joint, coef=0.0)
+    body.add("site", name="tissue_mount").attach(part)
 
 
 class QuasiStaticTissue(Tissue):
@@ -175,6 +171,7 @@ class QuasiStaticTissue(Tissue):
         self._points = np.empty((2, n))  # each outline cell's pressed point nearest its centre
         self._pose = np.full(12, np.nan)  # the face's pose when the fractions were found
         self._near_held: tuple = ()  # and which other geoms were near the surface
+        self.outline_updates = 0  # how often the outline's coverage was found (benchmarks)
         geoms = [self.face] + [g for g, _, _ in self._others]  # how far from it they reach:
         offsets = np.linalg.norm(model.geom_pos[geoms] - model.geom_pos[self.face], axis=1)
         self._lever = float(np.max(offsets + model.geom_rbound[geoms]))
@@ -183,7 +180,7 @@ class QuasiStaticTissue(Tissue):
     def _implicit_setup(self, model: mujoco.MjModel):
         """Wrap indices and dof columns of the implicit-coupling tendons, or None (mocap)."""
         try:
-            ids = [model.tendon(name).id for name in IMPLICIT_TENDONS]
+            ids = [model.tendon(f"tissue/{name}").id for name in IMPLICIT_TENDONS]
         except KeyError:
             return None
         adr, num = model.tendon_adr[ids[0]], model.tendon_num[ids[0]]
@@ -247,7 +244,7 @@ class QuasiStaticTissue(Tissue):
         self._n_cells = count
         cells = self._cells[:count]
         near = tuple(g for g, _ in self._near)
-        same = hold > 0.0 and near == self._near_held and np.array_equal(cells, last)
+        same = near == self._near_held and np.array_equal(cells, last)
         self._cover[last] = 1.0  # last step's cells back to whole
         if not count:
             return 0
@@ -265,6 +262,7 @@ class QuasiStaticTissue(Tissue):
             outline_coverage(shapes, self._x, self._y, cells, self.grid.cell, fraction, depth,
                              points)  # fmt: skip
             np.greater(depth, 0.0, out=pressed)
+            self.outline_updates += 1
             if hold > 0.0:
                 fraction[:] = np.where(np.abs(fraction - was) <= hold, was, fraction)
                 fraction[fraction < hold] = 0.0
@@ -396,7 +394,7 @@ class QuasiStaticTissue(Tissue):
         ``hfield_data`` with ``mjr_uploadHField``)."""
         model = self.model
         try:
-            hid = model.hfield(HFIELD).id
+            hid = model.hfield(f"tissue/{HFIELD}").id
         except KeyError:  # fewer than 2 x 2 nodes: no height field
             return
         adr = model.hfield_adr[hid]
