@@ -5,8 +5,14 @@
      repeated here. The tissue surface is the plane z = 0 (tissuesim.frames). -->
 <mujoco model="palpation">
   <compiler angle="radian" autolimits="true"/>
-  <!-- 1 ms: the haptic rate. implicitfast treats the servos' damping implicitly. -->
-  <option timestep="0.001" integrator="implicitfast"/>
+  <!-- 1 ms: the haptic rate. implicitfast treats the servos' damping implicitly.
+       Newton: CG was 10-15 % faster but diverged with the arm against the MuJoCo-contact
+       tissue's stiff contact (solimp 0.9999). Islands off: they cost more than they save
+       there (545 vs 730 us a 32 x 32 step, measured). Every consumer of the scene (the
+       session, the Gymnasium env, scene export) reads these from here. -->
+  <option timestep="0.001" integrator="implicitfast" solver="Newton">
+    <flag island="disable"/>
+  </option>
   <visual>
     <global offwidth="1280" offheight="960"/>
   </visual>

@@ -98,6 +98,29 @@ def test_export_writes_a_loadable_model(tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
+@pytest.mark.parametrize("contact", CONTACT_MODES)
+def test_the_session_the_env_and_an_export_load_the_same_model(contact, tmp_path):
+    """Physics options live in the world file beside the timestep, and the tissue is in
+    the composed scene: what ``scene --export`` writes is what a session and the
+    Gymnasium env step (before, both set the solver and islands on their own copy)."""
+    from tissuesim.envs.palpate import PalpateEnv
+    from tissuesim.session import Session
+
+    spec = scene.SceneSpec(grid=GridSpec(6, 6, 0.02 / 6), contact=contact)
+    exported = mujoco.MjModel.from_xml_path(str(scene.build(spec).export(tmp_path / "s.xml")))
+    models = [Session(spec, library.get("beef-liver-A").specific_params()).model]
+    if contact == "tissue":
+        models.append(PalpateEnv(grid=6).model)
+    for model in models:
+        for name in ("timestep", "integrator", "solver", "disableflags", "iterations"):
+            assert getattr(model.opt, name) == getattr(exported.opt, name), name
+    session = models[0]
+    counts = ("nbody", "ngeom", "ntendon", "nhfield", "npair", "nq")
+    assert [getattr(session, c) for c in counts] == [getattr(exported, c) for c in counts]
+    assert exported.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert exported.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
+
+
 def test_warnings_are_errors():
     model = mujoco.MjModel.from_xml_string(
         "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"

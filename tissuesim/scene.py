@@ -10,7 +10,6 @@ touches tissue or floor; the arm touches nothing.
 """
 
 import os
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -152,9 +151,7 @@ class Scene:
         text = self.root.to_xml_string()
         if self.spec.grid is None:
             return text
-        tree = ET.fromstring(text)
-        tissue_class(self.spec.contact).insert_mjcf(tree, self)
-        return ET.tostring(tree, encoding="unicode")
+        return tissue_class(self.spec.contact).finish_xml(text, self)
 
     def tissue(self, model: mujoco.MjModel, tissue):
         """The scene's distributed tissue on the compiled ``model``: specific (per m^2)
@@ -246,4 +243,7 @@ def build(spec: SceneSpec | None = None) -> Scene:
     ft = ind_root.find("site", "ft")
     world.sensor.add("force", name="ft_force", site=ft)
     world.sensor.add("torque", name="ft_torque", site=ft)
-    return Scene(world, spec, kin, T, prefix=prefix, contact=(cls.solref, cls.solimp))
+    scene = Scene(world, spec, kin, T, prefix=prefix, contact=(cls.solref, cls.solimp))
+    if spec.grid is not None:
+        tissue_class(spec.contact).insert_mjcf(world, scene)
+    return scene

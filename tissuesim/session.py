@@ -35,12 +35,6 @@ from tissuesim.sensors import (
     TissueReaction,
 )
 
-SOLVER = mujoco.mjtSolver.mjSOL_NEWTON
-"""Constraint solver (the MuJoCo-contact tissue's thousands of one-row contacts). CG was
-10-15 % faster but diverged with the arm against the stiff contact (solimp 0.9999); Newton
-did not. Islands are off: they cost more than they save there (545 vs 730 us per 32 x 32
-step, measured)."""
-
 TIME_COLUMN = Column("time_s", "s", "", "time since the surface was reached")
 
 
@@ -113,9 +107,7 @@ class Session:
         if spec.grid is None:
             raise SimulationError("a session needs a tissue grid (SceneSpec.grid)")
         self.scene = scenes.build(spec)
-        self.model = self.scene.compile()
-        self.model.opt.solver = SOLVER
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+        self.model = self.scene.compile()  # physics options: the world file's
         self.data = mujoco.MjData(self.model)
         self.tissue = self.scene.tissue(self.model, tissue)
         self.tcp = self.model.site(self.scene.tcp_site).id

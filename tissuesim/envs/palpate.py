@@ -67,7 +67,6 @@ from tissuesim import library, scene
 from tissuesim.errors import LibraryError, ParameterError, TissueSimError
 from tissuesim.indenters import Indenter
 from tissuesim.scan.sensor import OPTOFORCE_CAPACITY, THESIS_SENSOR, ForceSensorModel
-from tissuesim.session import SOLVER
 from tissuesim.tissue import PATCH_SIDE, GridSpec
 from tissuesim.tissue.maps import Disc, TissueMap
 
@@ -198,9 +197,7 @@ class PalpateEnv(gym.Env):
         spec = scene.SceneSpec(arm=arm, indenter=self.indenter, grid=self.grid,
                                clearance=CEILING)  # fmt: skip
         self.scene = scene.build(spec)
-        self.model = self.scene.compile()
-        self.model.opt.solver = SOLVER
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+        self.model = self.scene.compile()  # physics options: the world file's
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self._center = np.array([*spec.patch_center, 0.0])

@@ -46,8 +46,15 @@ class Tissue(ABC):
     @staticmethod
     @abstractmethod
     def insert_mjcf(root, scene) -> None:
-        """Put this tissue's MuJoCo parts into the composed scene's XML tree ``root``
-        (``scene``: the :class:`tissuesim.scene.Scene` being compiled)."""
+        """Put this tissue's MuJoCo parts into the composed scene ``root`` (its
+        ``dm_control.mjcf`` root; ``scene``: the :class:`tissuesim.scene.Scene` being
+        built)."""
+
+    @staticmethod
+    def finish_xml(text: str, scene) -> str:
+        """The scene's MJCF text with any parts :meth:`insert_mjcf` could not add through
+        dm_control (by default none: ``text`` itself)."""
+        return text
 
     @classmethod
     @abstractmethod

@@ -71,8 +71,6 @@ def insert_nodes(root: ET.Element, grid: GridSpec, face: str, solref, solimp,
     thousands of nodes costs more than their contacts.
     """
     tissue = root.find(".//body[@name='tissue']")
-    for placeholder in tissue.findall("geom"):
-        tissue.remove(placeholder)
     r = node_radius(grid)
     m = node_mass(grid, timestep)
     mass = repr(float(m))
@@ -109,8 +107,17 @@ class NodeTissue(Tissue):
 
     @staticmethod
     def insert_mjcf(root, scene) -> None:
-        insert_nodes(root, scene.spec.grid, scene.face_geom, *scene.contact,
+        for placeholder in list(root.find("body", "tissue").geom):
+            placeholder.remove()
+
+    @staticmethod
+    def finish_xml(text: str, scene) -> str:
+        # the nodes go in as text: dm_control took 17 s to write 32 x 32 nodes' contact
+        # pairs (1.7 s for the bodies alone); ElementTree takes 0.06 s
+        tree = ET.fromstring(text)
+        insert_nodes(tree, scene.spec.grid, scene.face_geom, *scene.contact,
                      timestep=float(scene.root.option.timestep))  # fmt: skip
+        return ET.tostring(tree, encoding="unicode")
 
     @classmethod
     def from_scene(cls, scene, model, tissue) -> "NodeTissue":
