@@ -36,8 +36,9 @@ from tissuesim.machine import describe as describe_machine
 from tissuesim.rheology.elements import kernel_params
 from tissuesim.scene import SceneSpec
 from tissuesim.session import Session
-from tissuesim.tissue import GridSpec, maps
-from tissuesim.tissue.maps import Image, TissueMap
+from tissuesim.tissue import GridSpec, map_file
+from tissuesim.tissue.maps import TissueMap
+from tissuesim.tissue.regions import Image
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_env.json"
 PATCH = 0.02
@@ -85,7 +86,7 @@ def map_cost(n: int, duration: float, repeats: int) -> list[dict]:
     noise = np.random.default_rng(1).uniform(0.0, 1.0, (n, n))
     tissues = {
         "uniform": liver,
-        "liver-metastasis map": maps.load("liver-metastasis").network(grid),
+        "liver-metastasis map": map_file.load("liver-metastasis").network(grid),
         "random image map (every node distinct)": TissueMap(
             liver, (Image(stiffness_scale=4.0, values=noise),)).network(grid),
     }  # fmt: skip

@@ -22,7 +22,8 @@ from tissuesim.indenters import Indenter
 from tissuesim.plotting import plot_stiffness_map
 from tissuesim.scan import IDEAL_SENSOR, THESIS_SENSOR, RasterScan, remeasure, run_raster
 from tissuesim.tissue import GridSpec
-from tissuesim.tissue.maps import Disc, TissueMap
+from tissuesim.tissue.maps import TissueMap
+from tissuesim.tissue.regions import Disc
 
 LIVER = library.get("beef-liver-nonlinear-specific").specific_params()  # Table 4.6
 GRID = GridSpec(32, 32, 0.02 / 32)

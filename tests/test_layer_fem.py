@@ -127,7 +127,7 @@ def _sphere_over_an_inclusion(n, side, mesh):
     import tempfile
     from pathlib import Path
 
-    from tissuesim.tissue import maps
+    from tissuesim.tissue import map_file
 
     radius, top, bottom, ratio = INCLUSION
     text = f"""base = "beef-liver-A"
@@ -143,7 +143,7 @@ thickness = "{(bottom - top) * 1e3}mm"
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "inclusion.toml"
         path.write_text(text)
-        tissue_map = maps.load(str(path), lambda name: library.get(name).specific_params())
+        tissue_map = map_file.load(str(path), lambda name: library.get(name).specific_params())
     R, d, ramp = 5e-3, 1.5e-3, 0.5
     history = protocols.ramp_hold(d, d / ramp, 0.3 * ramp, 1e-3)
     grid = GridSpec(n, n, side / n, thickness=LAYER, coupling="layer")

@@ -221,9 +221,9 @@ def test_a_tissue_map_on_the_layer_feels_its_inclusion():
     """Per-node laws on the layer (docs/layer.md: the operator stays the base tissue's):
     a sphere over the shipped metastasis (a 4 mm disc 8.2x stiffer) pushes back harder
     than over healthy liver, and the layer spreads the dent beyond the sphere either way."""
-    from tissuesim.tissue import maps
+    from tissuesim.tissue import map_file
 
-    tissue_map = maps.load("liver-metastasis", lambda n: library.get(n).specific_params())
+    tissue_map = map_file.load("liver-metastasis", lambda n: library.get(n).specific_params())
     grid = GridSpec(16, 16, 0.02 / 16, coupling="layer")
     spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 3e-3), grid=grid)
     history = protocols.ramp_hold(0.5e-3, 1e-3, 0.05, 1e-3)

@@ -7,14 +7,16 @@ import pytest
 from scipy.optimize import brentq
 
 from tissuesim import library, protocols, scene
+from tissuesim.errors import TissueMapError
 from tissuesim.indenters import Indenter
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.rheology import NonlinearWiechert, Wiechert
 from tissuesim.rheology.elements import kernel_params
 from tissuesim.simulate import simulate
-from tissuesim.tissue import GridSpec, maps
+from tissuesim.tissue import GridSpec, map_file, mixing
 from tissuesim.tissue.base import cell_network
-from tissuesim.tissue.maps import Disc, Ellipse, Image, Polygon, TissueMap, TissueMapError
+from tissuesim.tissue.maps import TissueMap
+from tissuesim.tissue.regions import Disc, Ellipse, Image, Polygon, read_image
 
 LIVER = library.get("beef-liver-nonlinear-specific").specific_params()  # Table 4.6
 LINEAR = library.get("beef-liver-A").specific_params()  # Table 4.3 row A, linear Wiechert
@@ -135,7 +137,7 @@ def test_a_buried_progressive_spring_matches_the_exact_series_at_both_ends(scale
     kh, a = LIVER.k0, LIVER.kappa0
     K = 1.0 / (beta / kh + (1 - beta) / (scale * kh))
     assert got["k0"] == pytest.approx(K, rel=1e-13)
-    d = np.linspace(1e-5, maps.CALIBRATION_DEPTH, 60)
+    d = np.linspace(1e-5, mixing.CALIBRATION_DEPTH, 60)
     exact = np.array([_exact_series(kh, a, scale * kh, a, beta, x) for x in d])
     model = got["k0"] * d * np.exp(got["kappa0"] * d)
     rel = model / exact - 1
@@ -240,7 +242,7 @@ def test_an_image_region_is_read_from_png_and_npy_the_right_way_up(tmp_path):
     matplotlib.image.imsave(tmp_path / "q.png", np.dstack([img] * 3))
     xy = np.array([[-5e-3, 5e-3], [5e-3, 5e-3], [-5e-3, -5e-3], [5e-3, -5e-3]])
     for name in ("q.npy", "q.png"):
-        region = Image(stiffness_scale=2.0, values=maps.read_image(tmp_path / name))
+        region = Image(stiffness_scale=2.0, values=read_image(tmp_path / name))
         assert region.weight(xy, (0.02, 0.02)) == pytest.approx([1, 0, 0, 0], abs=1e-6)
         centre, area = region.geometry((0.02, 0.02))
         assert centre == pytest.approx([-5e-3, 5e-3]) and area == pytest.approx(1e-4)
@@ -249,10 +251,10 @@ def test_an_image_region_is_read_from_png_and_npy_the_right_way_up(tmp_path):
 # -------------------------------------------------------------------- files
 def test_the_shipped_examples_load_with_their_sources():
     for name in ("liver-metastasis", "liver-lesions"):
-        tissue_map = maps.load(name)
+        tissue_map = map_file.load(name)
         assert tissue_map.base_name == "beef-liver-nonlinear-specific"
         assert all(r.source for r in tissue_map.regions)
-    met = maps.load("liver-metastasis").regions[0]
+    met = map_file.load("liver-metastasis").regions[0]
     assert isinstance(met, Disc) and met.radius == pytest.approx(2e-3)
     assert met.stiffness_scale == pytest.approx((3.29 / 1.15) ** 2, abs=0.02)  # 8.18: Zhang 2020
 
@@ -287,7 +289,7 @@ def _write(tmp_path, body: str):
 )  # fmt: skip
 def test_a_malformed_map_file_is_one_clear_error(tmp_path, body, message):
     with pytest.raises(TissueMapError, match=message) as err:
-        maps.load(_write(tmp_path, body))
+        map_file.load(_write(tmp_path, body))
     assert str(err.value).startswith(str(tmp_path / "m.toml")) and "\n" not in str(err.value)
 
 
@@ -311,7 +313,7 @@ vertices = [["0mm", "0mm"], ["2mm", "0mm"], ["0mm", "2mm"]]
 tissue = "beef-liver-nonlinear-rampstep"
 """,
     )
-    e, p = maps.load(path).regions
+    e, p = map_file.load(path).regions
     assert e.center == (1e-3, -2e-3) and e.semi_axes == (3e-3, 1.5e-3)
     assert e.angle == pytest.approx(math.pi / 2) and e.depth == 4e-3 and e.thickness == 6e-3
     assert e.transition == 2.5e-4 and e.healthy_fraction(0.02) == pytest.approx(0.7)

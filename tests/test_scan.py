@@ -18,7 +18,8 @@ from tissuesim.scan import IDEAL_SENSOR, THESIS_SENSOR, RasterScan, remeasure, r
 from tissuesim.scan.sensor import OPTOFORCE_RESOLUTION
 from tissuesim.scan.sliding import SLIDE, SlidingScan, reference_area, run_sliding
 from tissuesim.tissue import GridSpec
-from tissuesim.tissue.maps import Disc, TissueMap
+from tissuesim.tissue.maps import TissueMap
+from tissuesim.tissue.regions import Disc
 
 LIVER = library.get("beef-liver-nonlinear-specific").specific_params()  # Table 4.6
 GRID = GridSpec(32, 32, 0.02 / 32)

@@ -47,6 +47,10 @@ class DataFileError(TissueSimError, ValueError):
     """A data file (measured curve, history) cannot be read."""
 
 
+class TissueMapError(DataFileError):
+    """A tissue map (file or object) is malformed or does not fit its tissues."""
+
+
 class OptionError(TissueSimError, ValueError):
     """Command-line options that contradict each other or have no effect."""
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from tissuesim.errors import OptionError
-from tissuesim.tissue import maps
+from tissuesim.tissue import map_file, maps
 
 SETS = ("all", "none", "single", "multi")
 """Phantom sets: every phantom, those without an inclusion (uniform, gradient), those with
@@ -77,6 +77,6 @@ def phantoms(which: str = "all") -> list[Phantom]:
             )
         chosen = [p for w in wanted for p in manifest if p["name"] == w]
     return [
-        Phantom(p["name"], p["set"], int(p["seed"]), maps.load(root / f"{p['name']}.toml"))
+        Phantom(p["name"], p["set"], int(p["seed"]), map_file.load(root / f"{p['name']}.toml"))
         for p in chosen
     ]

@@ -68,7 +68,8 @@ from tissuesim.errors import LibraryError, ParameterError, TissueSimError
 from tissuesim.indenters import Indenter
 from tissuesim.scan.sensor import OPTOFORCE_CAPACITY, THESIS_SENSOR, ForceSensorModel
 from tissuesim.tissue import PATCH_SIDE, GridSpec
-from tissuesim.tissue.maps import Disc, TissueMap
+from tissuesim.tissue.maps import TissueMap
+from tissuesim.tissue.regions import Disc
 
 MAX_ALONG = 750e-3 / 60
 """[m/s] fastest tool speed along the shaft: 750 mm/min, the fastest rate the Table 4.6

@@ -83,7 +83,7 @@ class Tissue:
         """A tissue map: a :class:`TissueMap`, a TOML file or a shipped example's name
         (docs/tissue-maps.md); the library tissues it names are resolved as
         :meth:`from_entry` resolves them."""
-        from tissuesim.tissue import maps
+        from tissuesim.tissue import map_file
 
         names: list[str] = []
         if isinstance(tissue_map, TissueMap):
@@ -95,7 +95,7 @@ class Tissue:
                 names.append(name)
                 return Tissue.from_entry(name, force).params
 
-            tissue_map = maps.load(tissue_map, resolve)
+            tissue_map = map_file.load(tissue_map, resolve)
         entries = tuple(library.get(n, force=True) for n in dict.fromkeys(names))
         return Tissue(tissue_map.base, entries, tissue_map, tissue_map.base_name)
 
