@@ -9,6 +9,7 @@ import pytest
 
 from tissuesim import library, protocols, scene
 from tissuesim.cli import main
+from tissuesim.drivers.phases import ScanPhase
 from tissuesim.errors import ProtocolError
 from tissuesim.indenters import Indenter
 from tissuesim.io import read_si_curve
@@ -16,7 +17,7 @@ from tissuesim.palpation import Palpation, palpate
 from tissuesim.rheology.kernel import spring_force
 from tissuesim.scan import IDEAL_SENSOR, THESIS_SENSOR, RasterScan, remeasure, run_raster
 from tissuesim.scan.sensor import OPTOFORCE_RESOLUTION
-from tissuesim.scan.sliding import SLIDE, SlidingScan, reference_area, run_sliding
+from tissuesim.scan.sliding import SlidingScan, reference_area, run_sliding
 from tissuesim.tissue import GridSpec
 from tissuesim.tissue.maps import TissueMap
 from tissuesim.tissue.regions import Disc
@@ -101,7 +102,7 @@ def test_sliding_at_constant_depth_keeps_the_depth_and_finds_the_disc():
     spacing of the disc's (achieved 0.008 mm)."""
     job = SlidingScan(spec(), DISC, cols=5, rows=3, spacing=2.5e-3)
     r = run_sliding(job)
-    sliding = r.recording["scan_phase"] == SLIDE
+    sliding = r.recording["scan_phase"] == ScanPhase.SLIDE
     assert np.abs(r.recording["depth_m"][sliding] - 3e-3).max() <= 1e-15
     from tissuesim import detection
 
@@ -130,7 +131,7 @@ def test_sliding_at_constant_force_holds_it_with_the_chapter_5_controller():
                       max_depth=3e-3)  # fmt: skip
     r = run_sliding(job)
     rec = r.recording
-    on = (rec["scan_phase"] == SLIDE) & (rec["force_desired_N"] == 4e-3)
+    on = (rec["scan_phase"] == ScanPhase.SLIDE) & (rec["force_desired_N"] == 4e-3)
     err = rec["force_N"][on] - 4e-3
     far = np.abs(rec["tip_x_m"][on]) > 6e-3
     assert far.sum() > 100 and np.abs(err[far]).max() <= 5e-5

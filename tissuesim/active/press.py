@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tissuesim.drivers.raster import PRESS, RETRACT
+from tissuesim.drivers.phases import ScanPhase
 from tissuesim.errors import ProtocolError
 from tissuesim.indenters import Indenter
 from tissuesim.scan import THESIS_SENSOR, ForceSensorModel, RasterScan, run_raster
@@ -124,7 +124,8 @@ class Presser:
         result = run_raster(job)
         rec = result.recording
         phase = rec["scan_phase"]
-        duration = float(((phase >= PRESS) & (phase <= RETRACT)).sum() * rec.timestep)
+        pressing = (phase >= ScanPhase.PRESS) & (phase <= ScanPhase.RETRACT)
+        duration = float(pressing.sum() * rec.timestep)
         m = result.map
         return Press(float(x), float(y), float(m.stiffness[0]), float(m.noise[0]), duration)
 

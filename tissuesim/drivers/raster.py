@@ -26,13 +26,11 @@ import numpy as np
 
 from tissuesim.drivers import Driver
 from tissuesim.drivers.force_control import FILTER_TAU
+from tissuesim.drivers.phases import ScanPhase
 from tissuesim.drivers.planned_arm import TRACKING_TOLERANCE
 from tissuesim.drivers.servo import ArmServo
 from tissuesim.errors import ProtocolError, SimulationError
 from tissuesim.sensors import Column, Sensor
-
-PHASES = ("travel", "press", "hold", "retract", "done")
-TRAVEL, PRESS, HOLD, RETRACT, DONE = range(len(PHASES))
 
 
 @dataclass(frozen=True)
@@ -119,7 +117,7 @@ class ScanState(Sensor):
 
     columns = (
         Column("scan_point", "1", "scan/point", "raster point (travel: the one ahead)"),
-        Column("scan_phase", "1", "scan/phase", "0 travel, 1 press, 2 hold, 3 retract, 4 done"),
+        Column("scan_phase", "1", "scan/phase", ScanPhase.legend(ScanPhase.DONE)),
         Column("shaft_cmd_m", "m", "depth/shaft_command", "commanded depth along the shaft"),
     )
 
@@ -193,7 +191,7 @@ class RasterDriver(Driver):
 
     # ------------------------------------------------------------ run
     def start(self, session) -> None:
-        self.i, self.phase, self.tau = 0, TRAVEL, 0.0
+        self.i, self.phase, self.tau = 0, ScanPhase.TRAVEL, 0.0
         self.f_filt = 0.0
         self.reached_max = np.zeros(self.p_surface.shape[0], dtype=bool)
         self._tip = session.data.site_xpos[session.tcp]
@@ -222,25 +220,25 @@ class RasterDriver(Driver):
 
     def _advance(self) -> None:
         p, dt, i = self.plan, self.dt, self.i
-        if self.phase == TRAVEL:
+        if self.phase == ScanPhase.TRAVEL:
             self.tau += dt
             if self.tau >= self._travel_time(self._from_point(), self.p_surface[i]) - 1e-12:
-                self.phase, self.s, self.f_filt = PRESS, -self.s_lift[i], 0.0
-        elif self.phase == PRESS:
+                self.phase, self.s, self.f_filt = ScanPhase.PRESS, -self.s_lift[i], 0.0
+        elif self.phase == ScanPhase.PRESS:
             self.f_filt += (self.sensor.value - self.f_filt) * self.alpha
             if p.force is not None and self.s > 0 and self.f_filt >= p.force:
-                self.phase, self.tau = HOLD, 0.0
+                self.phase, self.tau = ScanPhase.HOLD, 0.0
             else:
                 self.s += p.rate / self.cos[i] * dt
                 if self.s >= self.s_max[i]:
                     self.s = self.s_max[i]
                     self.reached_max[i] = p.force is not None
-                    self.phase, self.tau = HOLD, 0.0
-        elif self.phase == HOLD:
+                    self.phase, self.tau = ScanPhase.HOLD, 0.0
+        elif self.phase == ScanPhase.HOLD:
             self.tau += dt
             if self.tau >= p.hold - 1e-12:
-                self.phase = RETRACT
-        elif self.phase == RETRACT:
+                self.phase = ScanPhase.RETRACT
+        elif self.phase == ScanPhase.RETRACT:
             self.s -= p.retract_rate * dt
             if self.s <= -self.s_lift[i]:
                 self.s = -self.s_lift[i]
@@ -249,9 +247,9 @@ class RasterDriver(Driver):
                 else:
                     self.from_q = self._press_q()
                 if i + 1 == self.p_surface.shape[0]:
-                    self.phase = DONE
+                    self.phase = ScanPhase.DONE
                 else:
-                    self.i, self.phase, self.tau = i + 1, TRAVEL, 0.0
+                    self.i, self.phase, self.tau = i + 1, ScanPhase.TRAVEL, 0.0
 
     def _from_point(self) -> np.ndarray:
         return self.start_tip if self.i == 0 else self.p_surface[self.i - 1]
@@ -265,8 +263,8 @@ class RasterDriver(Driver):
         return q
 
     def _actuate(self, session) -> None:
-        travelling = self.phase == TRAVEL
-        pressing = self.phase in (PRESS, HOLD, RETRACT)
+        travelling = self.phase == ScanPhase.TRAVEL
+        pressing = self.phase in (ScanPhase.PRESS, ScanPhase.HOLD, ScanPhase.RETRACT)
         self._p_des = self._press_tip() if pressing else None
         if travelling:
             T = self._travel_time(self._from_point(), self.p_surface[self.i])

@@ -16,14 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tissuesim import detection
-from tissuesim.drivers.raster import (
-    HOLD,
-    PRESS,
-    RETRACT,
-    RasterDriver,
-    RasterPlan,
-    probe_point,
-)
+from tissuesim.drivers.phases import ScanPhase
+from tissuesim.drivers.raster import RasterDriver, RasterPlan, probe_point
 from tissuesim.errors import ProtocolError
 from tissuesim.io import Curve
 from tissuesim.rheology import ModelParams, Network
@@ -250,16 +244,16 @@ def _result(rec: Recording, job: RasterScan, order: np.ndarray, reached) -> Scan
     for j_scan, j in enumerate(order):
         idx = by_point[bounds[j_scan] : bounds[j_scan + 1]]
         ph, x, f = phase[idx], depth[idx], force[idx]
-        hold = ph == HOLD
+        hold = ph == ScanPhase.HOLD
         if not hold.any():
             continue
         F[j], d[j] = f[hold].mean(), x[hold].mean()
         at[j] = probe[idx[hold], :2].mean(axis=0) - np.asarray(job.scene.patch_center)
         se[j] = f[hold].std(ddof=1) / math.sqrt(hold.sum()) if hold.sum() > 1 else 0.0
-        press = (ph >= PRESS) & (ph <= RETRACT) & (x >= 0)
+        press = (ph >= ScanPhase.PRESS) & (ph <= ScanPhase.RETRACT) & (x >= 0)
         t = rec.t[idx[press]]
         curves[j] = Curve(t - t[0], x[press], f[press], f"point {j}")
-        ramp = (ph == PRESS) & (x > 0)
+        ramp = (ph == ScanPhase.PRESS) & (x > 0)
         ramps[j] = (x[ramp], f[ramp], f[hold][:HOLD_START])
     S = F / d
     soft = np.flatnonzero(np.isfinite(S) & (S <= np.nanmedian(S)))  # the background

@@ -30,8 +30,9 @@ from scipy.optimize import brentq
 from tissuesim import detection
 from tissuesim.drivers.kinematic import KinematicDriver
 from tissuesim.drivers.path import ContactPath
+from tissuesim.drivers.phases import ScanPhase
 from tissuesim.drivers.planned_arm import PlannedArmDriver
-from tissuesim.drivers.raster import HOLD, PRESS, RETRACT, TRAVEL, site_for_touch
+from tissuesim.drivers.raster import site_for_touch
 from tissuesim.drivers.sliding import SlidingForceDriver
 from tissuesim.errors import ParameterError, ProtocolError
 from tissuesim.indenters import Indenter
@@ -52,7 +53,6 @@ from tissuesim.sensors import Column, Sensor
 from tissuesim.session import Session
 from tissuesim.tissue.maps import TissueMap
 
-SLIDE, SHIFT, ENGAGE = 5, 6, 7
 """Phase codes beyond the raster's (0 travel, 1 press, 2 hold, 3 retract, 4 done): sliding
 along a row, shifting to the next row, the force controller ramping up or down."""
 
@@ -97,8 +97,7 @@ class Schedule(Sensor):
 
     columns = (
         Column("scan_point", "1", "scan/point", "row being slid along"),
-        Column("scan_phase", "1", "scan/phase",
-               "0 travel, 1 press, 2 hold, 3 retract, 4 done, 5 slide, 6 shift, 7 force ramp"),
+        Column("scan_phase", "1", "scan/phase", ScanPhase.legend()),
     )  # fmt: skip
 
     def __init__(self, row: np.ndarray, phase: np.ndarray):
@@ -141,30 +140,31 @@ def plan_path(job: SlidingScan, dt: float) -> tuple[np.ndarray, np.ndarray, np.n
         here = samples[-1]
 
     first = c + [*pts[0, 0], 0.0]
-    go(_min_jerk(here, first + [0, 0, job.lift], travel_speed, dt), 0, TRAVEL)
+    go(_min_jerk(here, first + [0, 0, job.lift], travel_speed, dt), 0, ScanPhase.TRAVEL)
     n_settle = math.ceil(settle / dt)
     if n_settle:
-        go(np.repeat(here[None], n_settle, axis=0), 0, TRAVEL)
-    go(_linear(here, first - [0, 0, sink], job.rate, dt), 0, PRESS)
+        go(np.repeat(here[None], n_settle, axis=0), 0, ScanPhase.TRAVEL)
+    go(_linear(here, first - [0, 0, sink], job.rate, dt), 0, ScanPhase.PRESS)
     if job.force is not None:
-        go(np.repeat(here[None], math.ceil(FORCE_RAMP / dt), axis=0), 0, ENGAGE)
+        go(np.repeat(here[None], math.ceil(FORCE_RAMP / dt), axis=0), 0, ScanPhase.FORCE_RAMP)
     if job.hold > 0:
-        go(np.repeat(here[None], math.ceil(job.hold / dt), axis=0), 0, HOLD)
+        go(np.repeat(here[None], math.ceil(job.hold / dt), axis=0), 0, ScanPhase.HOLD)
     for r in range(job.rows):
         row = pts[r] if r % 2 == 0 else pts[r, ::-1]
         end = c + [*row[-1], -sink]
-        go(_min_jerk(here, end, job.speed, dt), r, SLIDE)
+        go(_min_jerk(here, end, job.speed, dt), r, ScanPhase.SLIDE)
         if r + 1 < job.rows:
             nxt = pts[r + 1, -1] if r % 2 == 0 else pts[r + 1, 0]
-            go(_min_jerk(here, c + [*nxt, -sink], job.speed, dt), r, SHIFT)
+            go(_min_jerk(here, c + [*nxt, -sink], job.speed, dt), r, ScanPhase.SHIFT)
     if job.force is not None:
-        go(np.repeat(here[None], math.ceil(FORCE_RAMP / dt), axis=0), job.rows - 1, ENGAGE)
+        ramp = np.repeat(here[None], math.ceil(FORCE_RAMP / dt), axis=0)
+        go(ramp, job.rows - 1, ScanPhase.FORCE_RAMP)
     go(_linear(here, here * [1, 1, 0] + [0, 0, job.lift], retract, dt),
-       job.rows - 1, RETRACT)  # fmt: skip
+       job.rows - 1, ScanPhase.RETRACT)  # fmt: skip
     start = np.array([*job.scene.patch_center, job.scene.clearance])
     p = np.vstack([start[None], *[s for s, _, _ in legs]])
     row = np.concatenate([[0], *[np.full(len(s), r) for s, r, _ in legs]])
-    phase = np.concatenate([[TRAVEL], *[np.full(len(s), ph) for s, _, ph in legs]])
+    phase = np.concatenate([[ScanPhase.TRAVEL], *[np.full(len(s), ph) for s, _, ph in legs]])
     return p, row, phase
 
 
@@ -246,12 +246,13 @@ class SlidingRun:
                                  "tissue (the chapter 5 controller's model)")  # fmt: skip
         ref = base.scaled(reference_area(base, spec.indenter, job.force, spec.grid.size))
         tp_model, gains = design_controller(ref, job.max_depth)
-        f_desired = np.where(np.isin(phase, (HOLD, SLIDE, SHIFT)), job.force, 0.0)
-        blocks = _runs(phase == ENGAGE)  # the force rises in the first, falls in the last
+        on_force = (ScanPhase.HOLD, ScanPhase.SLIDE, ScanPhase.SHIFT)
+        f_desired = np.where(np.isin(phase, on_force), job.force, 0.0)
+        blocks = _runs(phase == ScanPhase.FORCE_RAMP)  # the force rises in the first, falls last
         for block, rising in ((blocks[0], True), (blocks[-1], False)):
             up = np.arange(1, block.size + 1) / block.size
             f_desired[block] = job.force * (up if rising else 1.0 - up)
-        engaged = np.isin(phase, (ENGAGE, HOLD, SLIDE, SHIFT))
+        engaged = np.isin(phase, (ScanPhase.FORCE_RAMP, *on_force))
         self.driver = SlidingForceDriver(t, p, engaged, f_desired, ref, tp_model, gains, sensor,
                                          (schedule,), max_depth=job.max_depth)  # fmt: skip
         self.sensors = None
@@ -283,21 +284,21 @@ def _result(rec, job: SlidingScan) -> ScanResult:
     F, d, se = np.full(n, np.nan), np.full(n, np.nan), np.zeros(n)
     for j in range(n):
         r = j // job.cols
-        here = (point == r) & (phase == SLIDE) & (np.abs(x - pts[j, 0]) < job.spacing / 2)
+        here = (point == r) & (phase == ScanPhase.SLIDE) & (np.abs(x - pts[j, 0]) < job.spacing / 2)
         if here.sum() < 2:
             continue
         F[j], d[j] = force[here].mean(), depth[here].mean()
         se[j] = force[here].std(ddof=1) / math.sqrt(here.sum())
-    press = (phase == PRESS) & (depth > 0)
+    press = (phase == ScanPhase.PRESS) & (depth > 0)
     S = F / d
-    start = force[phase == HOLD][:HOLD_START]
+    start = force[phase == ScanPhase.HOLD][:HOLD_START]
     fp = footprint(job.scene.indenter, job.depth, [(depth[press], force[press], start)])
     m = detection.StiffnessMap(pts[:, 0], pts[:, 1], S, se / d, d, F, (job.rows, job.cols),
                                (job.spacing, job.spacing), fp)  # fmt: skip
     limited = np.zeros(n, dtype=bool)  # a force scan that hit its depth limit there
     if job.force is not None:
         limited = np.nan_to_num(d) >= 0.99 * job.max_depth
-    press_all = np.isin(phase, (PRESS, HOLD)) & (depth >= 0)
+    press_all = np.isin(phase, (ScanPhase.PRESS, ScanPhase.HOLD)) & (depth >= 0)
     t = rec.t[press_all]
     curve = Curve(t - t[0], depth[press_all], force[press_all], "initial press") if t.size else None
     return ScanResult(rec, m, [curve], limited, job)
