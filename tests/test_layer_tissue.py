@@ -359,3 +359,16 @@ def test_a_jittering_punch_costs_the_layer_no_coverage_and_no_solve(monkeypatch)
     assert exact_outline == 300 and exact_solves > 250  # achieved 300 and 271
     assert outline == 0 and solves <= 2  # achieved 0 and 1 (the prediction's refresh)
     assert np.abs(held - exact).max() < 1e-3 * exact.max()  # achieved 1.2e-4
+
+
+def test_the_layer_starts_each_step_from_the_last_one():
+    """A sphere pressed at 5 mm/s: each step's contact solve starts from the last step's
+    equivalent depths carried on at their rate, so that it costs a fraction of a
+    conjugate-gradient iteration a step (from the rate alone: 795 iterations, 1.3 a step)."""
+    grid = GridSpec(16, 16, 0.02 / 16, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
+    session = Session(spec, LINEAR)
+    path = ContactPath.press(protocols.ramp_hold(2e-3, 5e-3, 0.1, 1e-3), spec.patch_center,
+                             5e-4, 1e-3)  # fmt: skip
+    session.run(KinematicDriver(path))
+    assert session.tissue.layer.iterations < 0.6 * len(path.t)  # achieved 237 in 601 steps

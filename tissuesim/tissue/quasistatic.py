@@ -352,7 +352,7 @@ class QuasiStaticTissue(Tissue):
         self._u[:] = u
         self.in_contact[:] = active
         pressing = np.where(active, e.force * f, 0.0)
-        self._totals[:] = pressing.sum() + np.where(active, 0.0, e.force).sum(), u.max()
+        self._totals[:] = pressing.sum(), u.max()  # free nodes carry no force
         self.max_strain = float(e.x0.max()) / self.layer.height
         self.edge_contact = self.edge_contact or bool(active[self._edge].any())
         # dF/dd of a flat indenter: each pressed node's tangent times its response
