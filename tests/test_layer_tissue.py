@@ -372,3 +372,60 @@ def test_the_layer_starts_each_step_from_the_last_one():
                              5e-4, 1e-3)  # fmt: skip
     session.run(KinematicDriver(path))
     assert session.tissue.layer.iterations < 0.6 * len(path.t)  # achieved 237 in 601 steps
+
+
+class _Tilting(KinematicDriver):
+    """The mocap punch on its path, tilted about world y through its face's centre (which
+    then does not move) by ``angle(t)`` [rad]."""
+
+    def __init__(self, path, angle):
+        super().__init__(path)
+        self.angle = angle
+
+    def start(self, session) -> None:
+        face = session.model.geom(session.scene.face_geom)
+        self._centre = float(session.model.geom_size[face.id][2])  # above the contact point
+        self._quat = session.data.mocap_quat[0]
+        self._q0 = self._quat.copy()
+        super().start(session)
+
+    def command(self, session, k: int) -> None:
+        a = self.angle(self.t[k])
+        c, s = math.cos(a / 2), math.sin(a / 2)
+        w0, x0, y0, z0 = self._q0  # (cos, 0, sin, 0) about y, times the rest pose
+        self._quat[:] = (c * w0 - s * y0, c * x0 + s * z0, c * y0 + s * w0, c * z0 - s * x0)
+        up = self._offset - self._centre
+        p = self.path.p_world[k]
+        self._mocap[:] = (p[0] + up * math.sin(a), p[1], p[2] + self._centre + up * math.cos(a))
+
+
+def test_a_tilting_punch_has_its_coverage_found_again(monkeypatch):
+    """A punch tilted by 3 deg about its face's centre (no point of it translates there):
+    the held fractions follow the rotation too (a skip that looked only at the face's
+    position kept them and missed the exact ones by 0.21 % of peak)."""
+    from tissuesim.tissue import quasistatic
+
+    h, d, seconds = 1e-3, 0.5e-3, 0.3
+    t = np.arange(-0.1, 0.1 + seconds + h / 2, h)
+    p = np.zeros((t.size, 3))
+    p[:, 0], p[:, 2] = 0.1e-3, -np.interp(t, [-0.1, 0.0, 0.1], [-0.5e-3, 0.0, d])
+    grid = GridSpec(32, 32, 0.02 / 32, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", 2e-3), grid=grid)
+    runs = {}
+
+    class Watch(Sensor):
+        columns = ()
+
+        def read(self, session, out):
+            runs[quasistatic.COVER_HOLD].append(session.tissue.contact_force)
+
+    def angle(s):
+        return math.radians(3) * min(max(s - 0.1, 0.0) / seconds, 1.0)
+
+    for hold in (1e-12, 1.0 / 256):
+        monkeypatch.setattr(quasistatic, "COVER_HOLD", hold)
+        runs[hold] = []
+        Session(spec, SPRING).run(_Tilting(ContactPath(t, p), angle), sensors=[Watch()])
+    exact, held = (np.array(f) for f in runs.values())
+    assert np.ptp(exact[-300:]) > 2e-3 * exact.max()  # the tilt changes the force: 0.38 %
+    assert np.abs(held - exact).max() < 1.5e-3 * exact.max()  # achieved 0.076 %
