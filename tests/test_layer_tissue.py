@@ -28,6 +28,7 @@ from tissuesim.session import Session
 from tissuesim.simulate import simulate
 from tissuesim.tissue import GridSpec
 from tissuesim.tissue.layer import Layer
+from tissuesim.tissue.quasistatic import QuasiStaticTissue
 
 H = 0.02  # [m] the specimens' height: strain = equivalent depth / H
 SPRING = KelvinVoigt(k=5e5, b=1e-6)  # [N/m^3, N s/m^3]: E = k H = 10 kPa, damping negligible
@@ -295,13 +296,25 @@ def test_a_small_punch_on_the_layer_presses_the_same_wherever_it_sits():
     assert np.abs(change).max() < 0.02  # achieved 1.4 %
 
 
+_MOVED = QuasiStaticTissue._moved
+
+
+def _hold(monkeypatch, hold: float | None) -> None:
+    """Covered fractions held by ``hold``, or (None) found afresh every step: the reference,
+    whatever the skip's motion test says."""
+    from tissuesim.tissue import quasistatic
+
+    monkeypatch.setattr(quasistatic, "COVER_HOLD", 1e-12 if hold is None else hold)
+    moved = (lambda self, d: math.inf) if hold is None else _MOVED
+    monkeypatch.setattr(quasistatic.QuasiStaticTissue, "_moved", moved)
+
+
 def _drive(hold, monkeypatch, lateral, seconds, x0=0.1e-3):
     """A 2 mm punch pressed 0.5 mm deep into linear tissue in 0.1 s at ``x0`` [m] from the
     patch centre, then moved along x by ``lateral(t)`` [m] for ``seconds`` [s], covered
-    fractions held by ``hold``: the contact force [N] every step and the tissue."""
-    from tissuesim.tissue import quasistatic
-
-    monkeypatch.setattr(quasistatic, "COVER_HOLD", hold)
+    fractions held by ``hold`` (:func:`_hold`): the contact force [N] every step and the
+    tissue."""
+    _hold(monkeypatch, hold)
     h, d = 1e-3, 0.5e-3
     grid = GridSpec(32, 32, 0.02 / 32, coupling="layer")
     spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", 2e-3), grid=grid)
@@ -334,7 +347,7 @@ def test_the_held_covered_fractions_follow_the_exact_ones_under_a_sliding_punch(
     # a cell in 0.4 s; 0.16 mm in 0.8 s from where both edges cross a row of centres
     for seconds, span, x0 in ((0.4, cell, 0.1e-3), (0.8, 0.16e-3, -0.0825e-3)):
         slide = lambda t, span=span, seconds=seconds: span * t / seconds  # noqa: E731
-        exact, _ = _drive(1e-12, monkeypatch, slide, seconds, x0)
+        exact, _ = _drive(None, monkeypatch, slide, seconds, x0)
         held, tissue = _drive(1.0 / 256, monkeypatch, slide, seconds, x0)
         sliding = slice(len(exact) - int(seconds * 1e3), None)
         peak = exact.max()
@@ -350,7 +363,7 @@ def test_a_jittering_punch_costs_the_layer_no_coverage_and_no_solve(monkeypatch)
     would cost both every step; the force is the same."""
     jitter = lambda t: 0.2e-6 * np.sin(2 * np.pi * 50 * t)  # noqa: E731
     runs = {}
-    for hold in (1e-12, 1.0 / 256):
+    for hold in (None, 1.0 / 256):
         forces, tissue = _drive(hold, monkeypatch, jitter, 0.0)
         outline, solves = tissue.outline_updates, tissue.layer.solves
         forces, tissue = _drive(hold, monkeypatch, jitter, 0.3)
@@ -403,8 +416,6 @@ def test_a_tilting_punch_has_its_coverage_found_again(monkeypatch):
     """A punch tilted by 3 deg about its face's centre (no point of it translates there):
     the held fractions follow the rotation too (a skip that looked only at the face's
     position kept them and missed the exact ones by 0.21 % of peak)."""
-    from tissuesim.tissue import quasistatic
-
     h, d, seconds = 1e-3, 0.5e-3, 0.3
     t = np.arange(-0.1, 0.1 + seconds + h / 2, h)
     p = np.zeros((t.size, 3))
@@ -417,13 +428,13 @@ def test_a_tilting_punch_has_its_coverage_found_again(monkeypatch):
         columns = ()
 
         def read(self, session, out):
-            runs[quasistatic.COVER_HOLD].append(session.tissue.contact_force)
+            runs[hold].append(session.tissue.contact_force)
 
     def angle(s):
         return math.radians(3) * min(max(s - 0.1, 0.0) / seconds, 1.0)
 
-    for hold in (1e-12, 1.0 / 256):
-        monkeypatch.setattr(quasistatic, "COVER_HOLD", hold)
+    for hold in (None, 1.0 / 256):
+        _hold(monkeypatch, hold)
         runs[hold] = []
         Session(spec, SPRING).run(_Tilting(ContactPath(t, p), angle), sensors=[Watch()])
     exact, held = (np.array(f) for f in runs.values())
