@@ -12,14 +12,27 @@ microseconds, median and p99, beside the session's own per-step wall time and, a
 a plain palpation (:mod:`tissuesim.palpation`, planned arm, no teleoperation) on the same
 grid. Goal: p99 <= 1 ms on one core for 32 x 32 (the dVRK's teleoperation rate, 1 kHz).
 
+Command to force over UDP (``--only serve``). ``tissuesim serve``'s service (the MuJoCo PSM
+on a 16 x 16 tissue behind :class:`~tissuesim.teleop.bridge.PSMBridge`, paced to the wall
+clock) and a client in a separate process on 127.0.0.1 streaming ``servo_cp`` at 1 kHz (a
+2 mm press and release), once per wire format in the same run: binary, then dvrk-json.
+Latency of command ``n``, at the client (wall clock): from sending it to receiving the force
+measured after the physics step it drove (the state of the tick after the one that
+acknowledges ``n``: the binary packet's ``ack``; in JSON, which has no sequence numbers, the
+``operating_state`` ``tissuesim.Ack`` that counts the accepted datagrams, then the next
+tick's ``measured_cf``). It includes the wait for the next tick (0-1 ms, the service reads
+at the start of its tick) and one tick. Median and p99 [us].
+
 Flood (``--only flood``). An external master over the UDP bridge (``--operator udp``: the
 bridge, :class:`~tissuesim.teleop.bridge.UDPMaster`, the loop and the slave, paced to the
 wall clock) and a client in a separate process on 127.0.0.1 pressing, holding and releasing
-at 1 kHz. Two sessions in the same run, the binary wire format (``tissuesim.teleop.packets``)
-both times: the client alone (the peer), then the client plus a flood of ``--flood-rate``
-datagrams per second (default 50 000; the rate achieved is recorded) from its own socket
-(the worst case: a sender the bridge cannot tell from its peer), half random bytes, half
-well-formed in-range master commands with random sequence numbers. Measured at the bridge:
+at 1 kHz. For each wire format (binary, dvrk-json) two sessions in the same run: the client
+alone (the peer), then the client plus a flood of ``--flood-rate`` datagrams per second
+(default 50 000; the rate achieved is recorded) from its own socket (the worst case: a
+sender the bridge cannot tell from its peer), half random bytes, half well-formed commands
+that cost the bridge the most: binary master commands in range with random sequence numbers,
+JSON master commands (which have no sequence to refuse) beyond the handle's travel, so that
+each is parsed and range-checked. Measured at the bridge:
 how late each state packet leaves after the scheduled start of its tick (the pacer's
 schedule; a loop more than 10 ms behind slips, and its slips and the time lost are recorded
 beside). The slave is the lumped shaft axis by default (``--flood-slave psm`` for the MuJoCo
@@ -27,8 +40,10 @@ PSM). Goal: at least 99 % within 2 ms, none later than 20 ms. The flood is bound
 (rate x seconds) and in time (it stops by itself at its deadline), and goes to 127.0.0.1
 only.
 
-Pinned to one core by default (``--core``; numba on one thread; the flood's client goes to
-another core when there is one). Prints and saves JSON.
+Pinned to one core by default (``--core``; numba on one thread; the clients of the serve
+and flood parts go to another core when there is one). Prints and saves JSON. A smoke run:
+``--only serve --serve-seconds 0.5`` or ``--only flood --flood-seconds 0.5 --flood-rate 1000``
+(writes to ``--out``).
 """
 
 import argparse
@@ -36,6 +51,7 @@ import os
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
+import json  # noqa: E402
 import multiprocessing  # noqa: E402
 import random  # noqa: E402
 import socket  # noqa: E402
@@ -56,6 +72,7 @@ FLOOD_RATE = 50_000  # [datagrams/s]
 FLOOD_SECONDS = 3.0  # [s] of flood per session
 LATE = 2e-3  # [s] a state packet within this of its tick is on time (goal: 99 %)
 WORST = 20e-3  # [s] no state packet later than this (goal)
+SERVE_SECONDS = 2.0  # [s] of servo_cp per serve session
 
 
 def _us(values) -> dict:
@@ -99,24 +116,43 @@ def bench_peer(nodes: int, duration: float) -> dict:
 
 
 # ------------------------------------------------------------------------------- flood
-def _encode_master(seq: int, travel: float) -> bytes:
-    """The binary wire format's master command (tissuesim.teleop.packets); the one place a
-    second format would plug in."""
+FORMATS = ("binary", "dvrk-json")
+
+
+def _json(message: dict) -> bytes:
+    return json.dumps(message, separators=(",", ":")).encode()
+
+
+def _encode_master(fmt: str, seq: int, travel: float) -> bytes:
+    """A master command: the handle ``travel`` [m] deep (binary: numbered ``seq``; JSON: the
+    handle's position as servo_cp, docs/teleop.md section 7)."""
+    if fmt == "dvrk-json":
+        return _json({"servo_cp": {"Goal": {"Translation": [0.0, 0.0, -travel]}}})
     from tissuesim.teleop.packets import encode_command
 
     return encode_command("master", seq, (0.0, 0.0, -travel, 0.0, 0.0, 0.0))
 
 
-def _flood_pool(rng: random.Random, n: int) -> list[bytes]:
-    """``n`` hostile datagrams: half random bytes (0-200 long), half well-formed in-range
-    master commands with random sequence numbers (they cost the bridge the most)."""
+def _flood_pool(fmt: str, rng: random.Random, n: int) -> list[bytes]:
+    """``n`` hostile datagrams: half random bytes (0-200 long), half well-formed master
+    commands that are judged in full and refused (binary: random sequence numbers; JSON:
+    beyond the 0.25 m travel)."""
     pool = []
     for i in range(n):
         if i % 2:
             pool.append(rng.randbytes(rng.randrange(0, 200)))
+        elif fmt == "dvrk-json":
+            pool.append(_encode_master(fmt, 0, rng.uniform(0.3, 1.0)))
         else:
-            pool.append(_encode_master(rng.getrandbits(32), rng.uniform(0.0, 0.2)))
+            pool.append(_encode_master(fmt, rng.getrandbits(32), rng.uniform(0.0, 0.2)))
     return pool
+
+
+def _halted(fmt: str, data: bytes) -> bool:
+    """Whether a state datagram says halted."""
+    if fmt == "dvrk-json":
+        return data.startswith(b'{"operating_state"') and b'"PAUSED"' in data
+    return len(data) > 5 and data[5] == 2
 
 
 def _travel(t: float) -> float:
@@ -129,7 +165,7 @@ def _travel(t: float) -> float:
     return max(0.12 - 0.24 * (t - 2.5), 0.0)
 
 
-def _client(address, seconds: float, rate: float, seed: int, core, queue) -> None:
+def _client(address, fmt: str, seconds: float, rate: float, seed: int, core, queue) -> None:
     """The external master (and, with ``rate`` > 0, the flood): sends to ``address`` on
     127.0.0.1 only, at most ``rate x seconds`` flood datagrams, and stops at its deadline."""
     if address[0] != LOCALHOST:
@@ -137,7 +173,7 @@ def _client(address, seconds: float, rate: float, seed: int, core, queue) -> Non
     if core is not None:
         os.sched_setaffinity(0, {core})
     rng = random.Random(seed)
-    pool = _flood_pool(rng, 4096) if rate > 0 else []
+    pool = _flood_pool(fmt, rng, 4096) if rate > 0 else []
     budget = int(rate * seconds)  # the flood's bound in count
     per_tick = int(round(rate * 1e-3))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -148,7 +184,7 @@ def _client(address, seconds: float, rate: float, seed: int, core, queue) -> Non
     start_by = time.perf_counter() + 60.0  # the loop starts after its scene is built
     while states == 0 and time.perf_counter() < start_by:
         seq += 1  # at rest until the first state packet says the loop runs
-        sock.sendto(_encode_master(seq, 0.0), address)
+        sock.sendto(_encode_master(fmt, seq, 0.0), address)
         time.sleep(1e-3)
         try:
             sock.recv(2048)
@@ -160,7 +196,7 @@ def _client(address, seconds: float, rate: float, seed: int, core, queue) -> Non
     tick = t0
     while (now := time.perf_counter()) < deadline:
         seq += 1
-        sock.sendto(_encode_master(seq, _travel(now - t0)), address)
+        sock.sendto(_encode_master(fmt, seq, _travel(now - t0)), address)
         n = min(per_tick, budget - flooded)
         for i in range(n):
             try:
@@ -174,7 +210,7 @@ def _client(address, seconds: float, rate: float, seed: int, core, queue) -> Non
             except (BlockingIOError, InterruptedError):
                 break
             states += 1
-            halted += len(data) > 5 and data[5] == 2
+            halted += _halted(fmt, data)
         tick += 1e-3
         time.sleep(max(0.0, tick - time.perf_counter()))
     sock.close()
@@ -187,6 +223,140 @@ def _client(address, seconds: float, rate: float, seed: int, core, queue) -> Non
             "client_seconds": time.perf_counter() - t0,
         }
     )
+
+
+# ------------------------------------------------------------- command to force (serve)
+PRESS = 2e-3  # [m] the serve client's press below its start (1.5 mm into the tissue)
+
+
+def _press(t: float) -> float:
+    """[m] the serve client's depth below its start: down in 0.5 s, held, up from 1 s."""
+    return PRESS * min(t / 0.5, 1.0, max(0.0, (1.5 - t) / 0.5))
+
+
+def _servo_cp(fmt: str, seq: int, p) -> bytes:
+    if fmt == "dvrk-json":
+        return _json({"servo_cp": {"Goal": {"Translation": [float(v) for v in p]}}})
+    from tissuesim.teleop.packets import encode_command
+
+    return encode_command("servo_cp", seq, (*p, 0.0, 0.0, 0.0))
+
+
+def _hold(fmt: str, seq: int) -> bytes:
+    if fmt == "dvrk-json":
+        return _json({"hold": ""})
+    from tissuesim.teleop.packets import encode_command
+
+    return encode_command("hold", seq)
+
+
+def _read_state(fmt: str, data: bytes):
+    """``(kind, time, ack, tip)`` of a state datagram: kind ``force`` when it carries the
+    measured force, ``ack`` when it says the last command applied (binary: both at once)."""
+    if fmt == "dvrk-json":
+        ((name, payload),) = json.loads(data).items()
+        if name == "operating_state":
+            return "ack", payload["Timestamp"], payload["tissuesim"]["Ack"], None
+        if name == "measured_cp":
+            return "tip", payload["Timestamp"], None, payload["Position"]["Translation"]
+        return ("force" if name == "measured_cf" else "other"), payload["Timestamp"], None, None
+    from tissuesim.teleop.packets import decode_state
+
+    st = decode_state(data)
+    return "both", st.time, st.ack, st.tip
+
+
+def _serve_client(address, fmt: str, seconds: float, core, queue) -> None:
+    """The external controller of the serve benchmark: servo_cp at 1 kHz to 127.0.0.1 only;
+    each command's latency to the force its physics step measured [s]."""
+    if address[0] != LOCALHOST:
+        raise SystemExit("the client sends to 127.0.0.1 only")
+    if core is not None:
+        os.sched_setaffinity(0, {core})
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((LOCALHOST, 0))
+    sock.setblocking(False)
+    queue.put("ready")
+    seq, p0 = 0, None
+    sent: dict[int, float] = {}  # seq -> wall time sent
+    acked_at: dict[float, list[int]] = {}  # tick time -> the commands it acknowledged
+    last_ack, latency = 0, []
+
+    def drain() -> None:
+        nonlocal p0, last_ack
+        while True:
+            try:
+                data = sock.recv(4096)
+            except (BlockingIOError, InterruptedError):
+                return
+            now = time.perf_counter()
+            kind, t, ack, tip = _read_state(fmt, data)
+            if tip is not None and p0 is None:
+                p0 = np.array(tip)
+            if kind in ("force", "both"):  # the force after the step of tick t - dt
+                for n in acked_at.pop(round(t - 1e-3, 6), []):
+                    latency.append(now - sent.pop(n))
+            if kind in ("ack", "both") and ack > last_ack:
+                acked_at[round(t, 6)] = [n for n in range(last_ack + 1, ack + 1) if n in sent]
+                last_ack = ack
+
+    start_by = time.perf_counter() + 60.0  # the service starts after its scene is built
+    while p0 is None and time.perf_counter() < start_by:
+        seq += 1
+        sock.sendto(_hold(fmt, seq), address)
+        time.sleep(1e-3)
+        drain()
+    t0 = tick = time.perf_counter()
+    while (now := time.perf_counter()) < t0 + seconds:
+        seq += 1
+        sent[seq] = time.perf_counter()
+        sock.sendto(_servo_cp(fmt, seq, p0 - [0.0, 0.0, _press(now - t0)]), address)
+        drain()
+        tick += 1e-3
+        time.sleep(max(0.0, tick - time.perf_counter()))
+    sock.close()
+    queue.put({"commands_sent": seq, "latency_s": latency})
+
+
+def bench_serve(fmt: str, seconds: float, nodes: int, core) -> dict:
+    """One ``tissuesim serve`` session (the PSM service) in wire format ``fmt`` with the
+    client streaming servo_cp; its command-to-force latency."""
+    from tissuesim.drivers.teleop import CRTKDriver
+    from tissuesim.session import Session
+    from tissuesim.teleop.bridge import Bridge, BridgeLimits, PSMBridge
+    from tissuesim.teleop.experiment import Setup, scene_spec
+    from tissuesim.teleop.streamer import wire_format
+
+    spec, specific = scene_spec(Setup(library.get(TISSUE).model_params()), nodes)
+    session = Session(spec, specific)
+    times = np.arange(int(round((seconds + 0.5) / 1e-3)) + 1) * 1e-3
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    with Bridge(BridgeLimits(watchdog=0.05), wire=wire_format(fmt)) as bridge:
+        service = PSMBridge(bridge)
+        proc = ctx.Process(target=_serve_client, args=(bridge.address, fmt, seconds, core,
+                                                       queue), daemon=True)  # fmt: skip
+        proc.start()
+        try:
+            if queue.get(timeout=60) != "ready":
+                raise RuntimeError("the client did not start")
+            rec = session.run(CRTKDriver(times, service, service.start))
+            client = queue.get(timeout=30)
+        finally:
+            proc.join(10)
+            if proc.is_alive():  # ours, by its id
+                proc.terminate()
+                proc.join(5)
+    return {
+        "format": fmt,
+        "grid": [nodes, nodes],
+        "command_to_force_us": _us(client["latency_s"]),
+        "commands_sent": client["commands_sent"],
+        "late_ticks": service.pacer.late,
+        "slips": service.pacer.slips,
+        "bridge_counts": dict(bridge.counts),
+        "peak_force_N": float(np.max(rec["arm_force_N"])),
+    }
 
 
 def _lateness(late_s: np.ndarray) -> dict:
@@ -203,18 +373,20 @@ def _lateness(late_s: np.ndarray) -> dict:
     }
 
 
-def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core) -> dict:
-    """One external-master session over the bridge, with a flood of ``rate`` datagrams/s
-    (0: the client alone)."""
+def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core,
+                fmt: str = "binary") -> dict:  # fmt: skip
+    """One external-master session over the bridge in wire format ``fmt``, with a flood of
+    ``rate`` datagrams/s (0: the client alone)."""
     from tissuesim.teleop.bridge import Bridge, BridgeLimits, UDPMaster
     from tissuesim.teleop.experiment import Setup, run_scene
     from tissuesim.teleop.loop import run_lumped
+    from tissuesim.teleop.streamer import wire_format
 
     class TimedBridge(Bridge):
         """Stamps how late each state packet leaves after its tick's scheduled start."""
 
         def __init__(self, limits, ticks: int):
-            super().__init__(limits)
+            super().__init__(limits, wire=wire_format(fmt, master=True))
             self.late_s = np.full(ticks + 2, np.nan)
             self.pacer = None
 
@@ -239,7 +411,7 @@ def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core) -> di
         assert bridge.address[0] == LOCALHOST
         master = UDPMaster(bridge, setup.device, setup.dt)
         bridge.pacer = master.pacer
-        args = (bridge.address, seconds, rate, 20261221, core, queue)
+        args = (bridge.address, fmt, seconds, rate, 20261221, core, queue)
         proc = ctx.Process(target=_client, args=args, daemon=True)
         proc.start()
         try:
@@ -259,7 +431,7 @@ def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core) -> di
     lateness = _lateness(bridge.late_s)
     return {
         "flood_rate_per_s": rate,
-        "format": "binary",
+        "format": fmt,
         "slave": slave,
         "grid": [nodes, nodes] if slave == "psm" else None,
         "lateness": lateness,
@@ -286,9 +458,11 @@ def main() -> None:
                         help="simulated seconds per run (default 3)")  # fmt: skip
     parser.add_argument("--core", type=int, default=None,
                         help="CPU to pin to (default: the first allowed; -1: none)")  # fmt: skip
-    parser.add_argument(
-        "--only", choices=["latency", "flood"], default=None, help="one part (default: both)"
-    )
+    parser.add_argument("--only", choices=["latency", "serve", "flood"], default=None,
+                        help="one part (default: all three)")  # fmt: skip
+    parser.add_argument("--serve-seconds", type=float, default=SERVE_SECONDS,
+                        help="length of each serve session [s] "
+                        f"(default {SERVE_SECONDS:g})")  # fmt: skip
     parser.add_argument(
         "--flood-rate",
         type=float,
@@ -311,28 +485,37 @@ def main() -> None:
     args = parser.parse_args()
     if not (0 < args.flood_rate <= 200_000 and 0 < args.flood_seconds <= 30):
         parser.error("--flood-rate must be 0..200000 /s and --flood-seconds 0..30 s")
+    if not 0 < args.serve_seconds <= 30:
+        parser.error("--serve-seconds must be 0..30 s")
     pinned = other = None
     if args.core != -1 and hasattr(os, "sched_setaffinity"):
         allowed = sorted(os.sched_getaffinity(0))
         pinned = args.core if args.core is not None else allowed[0]
         other = next((c for c in allowed if c != pinned), None)
         os.sched_setaffinity(0, {pinned})
-    runs, peers, floods = [], [], []
-    if args.only != "latency":
-        for rate in (0.0, args.flood_rate):  # the client alone (the peer), then the flood
-            r = bench_flood(rate, args.flood_seconds, args.flood_slave, 16, other)
-            floods.append(r)
-            lat, c = r["lateness"], r["bridge_counts"]
-            nan = float("nan")
-            p99, worst = lat.get("p99_ms", nan), lat.get("max_ms", nan)
-            print(
-                f"flood {rate:8.0f}/s: {lat.get('packets', 0)} state packets, "
-                f"{100 * lat.get('within_2ms', 0):.2f} % within 2 ms, p99 {p99:.3f} ms, "
-                f"max {worst:.3f} ms; dropped {c.get('dropped', 0)} of {c.get('received', 0)}; "
-                f"{r['slips']} slips ({r['slipped_s']:.3f} s), flood achieved "
-                f"{r['flood_achieved_per_s']:.0f}/s"
-            )
-    for nodes in args.grids if args.only != "flood" else []:
+    runs, peers, floods, serves = [], [], [], []
+    for fmt in FORMATS if args.only in (None, "serve") else ():
+        r = bench_serve(fmt, args.serve_seconds, 16, other)
+        serves.append(r)
+        lat = r["command_to_force_us"]
+        print(f"serve {fmt:9s}: command to force median {lat['median']:7.1f} us, "
+              f"p99 {lat['p99']:7.1f} us ({lat['samples']} commands), "
+              f"{r['slips']} slips")  # fmt: skip
+    flood_runs = [(f, r) for f in FORMATS for r in (0.0, args.flood_rate)]  # alone, flooded
+    for fmt, rate in flood_runs if args.only in (None, "flood") else []:
+        r = bench_flood(rate, args.flood_seconds, args.flood_slave, 16, other, fmt)
+        floods.append(r)
+        lat, c = r["lateness"], r["bridge_counts"]
+        nan = float("nan")
+        p99, worst = lat.get("p99_ms", nan), lat.get("max_ms", nan)
+        print(
+            f"flood {fmt:9s} {rate:8.0f}/s: {lat.get('packets', 0)} state packets, "
+            f"{100 * lat.get('within_2ms', 0):.2f} % within 2 ms, p99 {p99:.3f} ms, "
+            f"max {worst:.3f} ms; dropped {c.get('dropped', 0)} of {c.get('received', 0)}; "
+            f"{r['slips']} slips ({r['slipped_s']:.3f} s), flood achieved "
+            f"{r['flood_achieved_per_s']:.0f}/s"
+        )
+    for nodes in args.grids if args.only in (None, "latency") else []:
         peers.append(bench_peer(nodes, args.duration))
         for arch in ARCHITECTURES:
             r = bench_teleop(arch, nodes, args.duration)
@@ -356,6 +539,9 @@ def main() -> None:
         "flood_goal": "under the flood, >= 99 % of state packets within 2 ms of their tick, "
         "none later than 20 ms",
         "flood": floods,
+        "serve_definition": "servo_cp sent by the client -> the force measured after the "
+        "physics step it drove, received by the client (wall clock, 127.0.0.1)",
+        "serve": serves,
     }
     write_json(args.out, result)
     print(f"-> {args.out}")

@@ -91,12 +91,15 @@ def test_a_udp_client_palpates_the_psm_and_the_watchdog_halts_the_arm():
                     c.send("hold")
                     first = c.state()
                     p0 = np.array(first.tip)
-                    t0 = time.perf_counter()
-                    while (el := time.perf_counter() - t0) < 1.0:
+                    # the press follows the session's clock (its state packets): on a busy
+                    # machine a wall clock would outrun it, and the set-point would run
+                    el, deadline = 0.0, time.perf_counter() + JOIN
+                    while el < 1.0 and time.perf_counter() < deadline:
                         depth = 5e-4 + 2.5e-3 * np.sin(np.pi * el / 1.0) ** 2  # in and out
                         c.send("servo_cp", (*(p0 - [0.0, 0.0, depth]), 0.0, 0.0, 0.0))
                         if (s := c.drain()) is not None:
                             states.append(s)
+                            el = s.time - first.time
                         time.sleep(5e-4)
             except Exception as exc:  # noqa: BLE001 - reported by the test
                 errors.append(exc)
@@ -558,3 +561,41 @@ def test_no_packet_raises_takes_the_slave_beyond_its_limits_or_stops_the_state_s
     limited = sum(loop.guard.counts.values())
     if limited:
         assert any(s.flags & FLAG_LIMITED for s in states)
+
+
+# ------------------------------------------------------------- the PSM's guard
+@pytest.mark.parametrize("felt", [math.inf, 0.02], ids=["depth", "force"])
+def test_the_psm_service_stops_at_the_box_floor_and_at_the_force_limit(felt):
+    """servo_cp streamed to the floor of a box 2 mm deep (the tissue's measured depth, for
+    ``tissuesim serve``), from 0.5 mm above the surface: the set-point slows down and stops
+    at the floor, so that the arm does not run past it; with a 0.02 N force limit it goes no
+    deeper once the tool measures the limit."""
+    session = _session(nodes=4)
+    box = (0.015, 0.015, 0.002, 0.03)
+    target = 0.002 - 1e-9  # [m] below the surface: the floor (less its rounding)
+    setpoint, force = [], []
+    limits = BridgeLimits(realtime=False, box=box, force=min(felt, 5.0))
+    with Bridge(limits) as bridge, BridgeClient(bridge.address) as c:
+        service = PSMBridge(bridge)
+        T = session.scene.T_world_base
+
+        def controller(psm, k):
+            p = np.linalg.solve(T[:3, :3], np.array([0.0, 0.0, -target]) - T[:3, 3])
+            c.send("servo_cp", (*p, 0.0, 0.0, 0.0))
+            assert select.select([bridge.sock], [], [], WAIT)[0]
+            force.append(psm.session.tool_force)  # [N] measured before this tick's command
+            service(psm, k)
+            setpoint.append(service._depth(service.p))
+
+        rec = session.run(CRTKDriver(_times(0.4), controller, service.start))
+    setpoint, force = np.array(setpoint), np.array(force)
+    if felt == math.inf:  # the floor: the command is cut to it, the arm runs past it little
+        assert setpoint.max() <= 0.002 + 1e-12 and setpoint[-1] > 0.002 - 1e-6
+        assert rec["depth_m"].max() <= 0.002 + 3e-5  # [m] achieved 2.014e-3
+        assert service.guard.counts["speed_limited"] > 0  # slowed down before the floor
+    else:  # never deeper once the tool measures the limit
+        k = np.flatnonzero(force[1:] >= felt) + 1
+        assert k.size > 0 and np.all(setpoint[k] <= setpoint[k - 1] + 1e-12)
+        assert service.guard.counts["force_limited"] > 0
+        print("F", setpoint.max(), force.max(), dict(service.guard.counts))
+        assert setpoint.max() < 0.002 - 1e-4  # [m] stopped short by the force (at 1.85e-3)

@@ -35,8 +35,8 @@ class _Parser(argparse.ArgumentParser):
         return super()._parse_optional(arg_string)
 
 
-COMMANDS = ("palpate", "scan", "simulate", "fit", "compare", "control", "teleop", "sweep",
-            "tissues", "arm", "scene", "bench-palpation")  # fmt: skip
+COMMANDS = ("palpate", "scan", "simulate", "fit", "compare", "control", "teleop", "serve",
+            "sweep", "tissues", "arm", "scene", "bench-palpation")  # fmt: skip
 """The commands, in ``--help``'s order; each is the module ``tissuesim.cli.<command>``
 (hyphens as underscores) with ``add_parser(sub)``."""
 

@@ -17,13 +17,14 @@ DEFAULTS = {
     "architecture": "direct", "delay": "0ms", "jitter": "0ms", "loss": 0.0,
     "force_scale": 10.0, "depth_scale": 30.0, "intent": "depth", "hold": "2s", "cycles": 1,
     "speed": "120mm/s", "mode": "shaft", "slave": "psm", "grid": 16, "renderer": "lumped",
-    "bind": "127.0.0.1", "port": 0, "watchdog": "50ms", "participants": 1000,
+    "bind": "127.0.0.1", "port": 0, "watchdog": "50ms", "format": "binary",
+    "participants": 1000,
 }  # fmt: skip
 TARGETS = {"depth": "4mm", "force": "5N"}
 UDP_DURATION = "30s"
 MAX_DURATION = 600.0  # [s] longest run (a real-time UDP session of 10 min)
 OPERATOR_OPTIONS = ("intent", "target", "hold", "cycles", "speed")
-UDP_OPTIONS = ("bind", "port", "watchdog")
+UDP_OPTIONS = ("bind", "port", "watchdog", "format")
 STUDY_OPTIONS = ("participants",)
 NOT_IN_STUDY = ("architecture", "jitter", "loss", "operator", "intent", "target", "cycles",
                 "speed", "mode", "renderer", "duration", "grid", *UDP_OPTIONS)  # fmt: skip
@@ -95,6 +96,9 @@ def add_parser(sub) -> None:
     udp.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
     udp.add_argument("--port", type=int, help="UDP port, 0: any free one (default 0)")
     udp.add_argument("--watchdog", help="silence after which the arm holds (default 50ms)")
+    udp.add_argument("--format", choices=["binary", "dvrk-json"],
+                     help="wire format: tissuesim's binary packets or the dVRK socket "
+                     "streamer's JSON (default binary)")  # fmt: skip
     st = p.add_argument_group("simulated study")
     st.add_argument("--study", choices=["phase1", "phase2", "both"],
                     help="simulate the thesis's matching task instead (default: off)")  # fmt: skip
@@ -235,14 +239,9 @@ def _slave_limits(args, entry, setup):
     """Where the slave may go whatever the master asks: the workspace box, never through
     the tissue, not beyond its measured depth and not harder than the device can render
     (both lifted by --force)."""
-    from tissuesim.teleop.limits import WORKSPACE_BOX, SlaveLimits
+    from tissuesim.teleop.limits import SlaveLimits, depth_limit
 
-    depth = WORKSPACE_BOX[2]
-    v = entry.validity
-    if v is not None and v.thickness_m is not None:
-        depth = min(depth, v.thickness_m)
-    if v is not None and not args.force:
-        depth = min(depth, v.depth_m)
+    depth = depth_limit(entry.validity, args.force)
     force = math.inf
     if not args.force:  # beyond the device's saturation the operator feels nothing more
         force = setup.device.force_limit / setup.scaling.force_scale
@@ -298,11 +297,12 @@ def run(args) -> int:
     bridge = master = None
     if args.operator == "udp":
         from tissuesim.teleop.bridge import Bridge, BridgeLimits, UDPMaster
+        from tissuesim.teleop.streamer import wire_format
 
         watchdog = _quantity(args, "watchdog", "time", strict=True)
         port = _opt(args, "port")
         limits = BridgeLimits(host=_opt(args, "bind"), port=port, watchdog=watchdog)
-        bridge = Bridge(limits)
+        bridge = Bridge(limits, wire=wire_format(_opt(args, "format"), master=True))
         master = UDPMaster(bridge, setup.device, setup.dt)
     try:
         return _run(args, entry, setup, slave, nodes, outs, warning, bridge, master)
@@ -332,8 +332,8 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
         if bridge is not None:
             host, port = bridge.address
             seconds = setup.steps * setup.dt
-            print(f"tissuesim teleop: listening on udp://{host}:{port} for {seconds:g} s "
-                  "(packets: docs/teleop.md)", file=sys.stderr)  # fmt: skip
+            print(f"tissuesim teleop: listening on udp://{host}:{port} for {seconds:g} s, "
+                  f"{bridge.wire.name} (packets: docs/teleop.md)", file=sys.stderr)  # fmt: skip
         with rerun_log.Recorder(outs.rerun, "teleop", meta, tx) as log:
             if slave == "psm":
                 live = common.streamer(log)
@@ -386,7 +386,8 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
     }  # fmt: skip
     if bridge is not None:
-        summary["bridge"] = {"address": list(bridge.address), "connected": bridge.connected,
+        summary["bridge"] = {"address": list(bridge.address), "format": bridge.wire.name,
+                             "connected": bridge.connected,
                              "counts": dict(bridge.counts), "rejected": bridge.rejected,
                              "watchdog_halts_s": master.halts}  # fmt: skip
     for line in warnings:

@@ -17,7 +17,8 @@ One concept per module:
 - :mod:`~tissuesim.teleop.stability`: stable, passive, transparent; delay sweeps;
 - :mod:`~tissuesim.teleop.crtk`: the simulated PSM with CRTK names;
 - :mod:`~tissuesim.teleop.limits`: where the slave may go, whatever the master asks;
-- :mod:`~tissuesim.teleop.packets`, :mod:`~tissuesim.teleop.bridge`: the UDP bridge;
+- :mod:`~tissuesim.teleop.packets`, :mod:`~tissuesim.teleop.bridge`: the UDP bridge, its
+  binary wire format; :mod:`~tissuesim.teleop.streamer`: the dVRK socket streamer's JSON;
 - :mod:`~tissuesim.teleop.study`: the Phase I / II matching study, simulated.
 
 docs/teleop.md describes the architectures, the bridge's packets and what it trusts.

@@ -1,7 +1,8 @@
 """A UDP bridge at 1 kHz: an external process drives the simulated PSM and receives its force.
 
-Two services on one socket machinery (:class:`Bridge`), packets as in
-:mod:`tissuesim.teleop.packets`:
+Two services on one socket machinery (:class:`Bridge`), in one of two wire formats: the
+binary packets of :mod:`tissuesim.teleop.packets` or the dVRK socket streamer's JSON with
+CRTK names (:mod:`tissuesim.teleop.streamer`):
 
 - :class:`PSMBridge` (a controller for :class:`~tissuesim.drivers.teleop.CRTKDriver`):
   ``servo_cp``, ``servo_jp``, ``servo_cf`` and ``hold`` commands applied to the
@@ -19,8 +20,9 @@ checks, each counted by name in :attr:`Bridge.counts` when it refuses:
 1. ``foreign``: once paired, a datagram from any other address while following (the
    first valid packet pairs; while halted any valid packet may take over, so a
    restarted client can);
-2. ``oversized`` (longer than a command; cut at :data:`~tissuesim.teleop.packets.MAX_DATAGRAM`
-   bytes), ``size``, ``malformed``, ``non_finite``: the packet itself;
+2. ``oversized`` (longer than the format's largest command; cut at
+   :data:`~tissuesim.teleop.packets.MAX_DATAGRAM` bytes), ``size``, ``malformed``,
+   ``non_finite``, and in JSON ``unknown_command`` and ``shape``: the packet itself;
 3. ``out_of_range``: values the arm must not be sent to (:class:`BridgeLimits`:
    the contact point outside the workspace box, a joint outside its limits, a
    force or torque above its limit, a master position outside the device's
@@ -32,6 +34,8 @@ checks, each counted by name in :attr:`Bridge.counts` when it refuses:
    :data:`RESYNC` packets in a row refused for their sequence alone, each ahead of the
    one before by 1..:data:`SEQ_WINDOW`, restart the sequence at the last of them
    (``resynced``). After a halt (and before pairing) any sequence number starts anew.
+   A format without sequence numbers (the dVRK's JSON) is taken in arrival order: each
+   accepted datagram gets the next number, so these rules never refuse it.
 
 Bounded work per tick: at most :attr:`BridgeLimits.read_limit` datagrams are judged
 per tick; up to :attr:`BridgeLimits.drop_limit` more waiting are read and dropped
@@ -57,23 +61,22 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from tissuesim.errors import ParameterError
 from tissuesim.teleop.device import DeviceSpec
-from tissuesim.teleop.limits import WORKSPACE_BOX
+from tissuesim.teleop.limits import WORKSPACE_BOX, Guard, SlaveLimits
 from tissuesim.teleop.packets import (
-    COMMAND_SIZE,
     FLAG_DROPPED,
     FLAG_LIMITED,
     MAX_DATAGRAM,
+    BinaryFormat,
     Command,
     State,
-    decode_command,
     decode_state,
     encode_command,
-    encode_state,
 )
 
 REASONS = (
@@ -81,6 +84,8 @@ REASONS = (
     "oversized",
     "size",
     "malformed",
+    "unknown_command",
+    "shape",
     "non_finite",
     "out_of_range",
     "stale",
@@ -173,11 +178,14 @@ class Bridge:
     Args:
         limits: where to listen, the watchdog, the work per tick.
         clock: seconds, monotonic (injectable for tests).
+        wire: the wire format (default :class:`~tissuesim.teleop.packets.BinaryFormat`;
+            :func:`tissuesim.teleop.streamer.wire_format` makes either by name).
     """
 
     def __init__(self, limits: BridgeLimits = BridgeLimits(),
-                 clock: Callable[[], float] = time.monotonic):  # fmt: skip
+                 clock: Callable[[], float] = time.monotonic, wire=None):  # fmt: skip
         self.limits, self.clock = limits, clock
+        self.wire = BinaryFormat() if wire is None else wire
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             # a small queue: a flood beyond it is the kernel's to drop, not the tick's to read
@@ -246,17 +254,20 @@ class Bridge:
     def _judge(self, n: int, addr, in_range) -> Command | None:
         if self.peer is not None and addr != self.peer and not self.halted:
             return self._refuse("foreign")
-        if n > COMMAND_SIZE:
+        if n > self.wire.max_command:
             return self._refuse("oversized")
-        cmd = decode_command(bytes(self._buf[:n]))
-        if isinstance(cmd, str):
-            return self._refuse(cmd)
-        try:
-            ok = bool(in_range(cmd))
+        cmds = self.wire.decode(bytes(self._buf[:n]))
+        if isinstance(cmds, str):
+            return self._refuse(cmds)
+        try:  # a datagram of several commands is refused whole if one is out of range
+            ok = all([bool(in_range(c)) for c in cmds])
         except Exception:  # noqa: BLE001 - a range check must not let a packet raise
             ok = False
         if not ok:
             return self._refuse("out_of_range")
+        cmd = cmds[-1]  # the last one stands, as the newest packet of a tick does
+        if cmd.seq is None:  # no sequence on the wire: arrival order
+            cmd = cmd._replace(seq=((self.last_seq or 0) + 1) % SEQ_MODULUS)
         if self.last_seq is not None:
             ahead = seq_ahead(cmd.seq, self.last_seq)
             if not 1 <= ahead <= SEQ_WINDOW and not self._resynced(cmd.seq):
@@ -323,18 +334,20 @@ class Bridge:
 
     # ----------------------------------------------------------------- output
     def send(self, t: float, tip, force, joints, master_force=(0.0, 0.0, 0.0),
-             to=None) -> None:  # fmt: skip
-        """A state packet to the peer (or ``to``), halted or not; never raises."""
+             to=None, psm=None) -> None:  # fmt: skip
+        """One tick's state to the peer (or ``to``), halted or not, in the wire format (one
+        datagram or several; ``psm``: the CRTK PSM, for a format that says more than the
+        binary state packet); never raises."""
         dest = to or self.peer
         flags, self.flags = self.flags, 0
         if dest is None:
             return
         self.seq += 1
-        packet = encode_state(State(self.state, self.seq, self.ack, t, tuple(tip), tuple(force),
-                                    tuple(joints), tuple(master_force), self.rejected,
-                                    flags))  # fmt: skip
+        state = State(self.state, self.seq, self.ack, t, tuple(tip), tuple(force),
+                      tuple(joints), tuple(master_force), self.rejected, flags)  # fmt: skip
         try:
-            self.sock.sendto(packet, dest)
+            for datagram in self.wire.encode(state, psm):
+                self.sock.sendto(datagram, dest)
         except OSError:
             self.counts["send_errors"] += 1
         else:
@@ -396,12 +409,46 @@ def _step_towards(current: np.ndarray, target: np.ndarray, limit: np.ndarray) ->
     return current + np.clip(target - current, -limit, limit)
 
 
+class Reading(NamedTuple):
+    """One tick's read-outs of the PSM, each read once and shared by the checks, the state
+    packet and a wire format that says more (the CRTK queries of :class:`~tissuesim.teleop.
+    crtk.PSM`)."""
+
+    js: object  # measured_js
+    cp: np.ndarray  # measured_cp, 4 x 4
+    cf: np.ndarray  # measured_cf [N, N m]
+    psm: object
+
+    def measured_js(self):
+        return self.js
+
+    def measured_cp(self) -> np.ndarray:
+        return self.cp
+
+    def measured_cf(self) -> np.ndarray:
+        return self.cf
+
+    def setpoint_js(self):
+        return self.psm.setpoint_js()
+
+
 class PSMBridge:
     """Serve a session's PSM over ``bridge`` (the controller of a
-    :class:`~tissuesim.drivers.teleop.CRTKDriver`)."""
+    :class:`~tissuesim.drivers.teleop.CRTKDriver`).
+
+    Besides the checks of every command, the set-point of servo_cp and servo_jp goes deeper
+    only as the teleoperation's slave does (:class:`~tissuesim.teleop.limits.Guard`, counted
+    in :attr:`guard`): never below the box's floor (the tissue's measured depth, for
+    ``tissuesim serve``), slowing down over the last millimetre before it so that the arm
+    stops there rather than running past it, and no deeper while the tool measures the
+    servo_cf force limit (:attr:`BridgeLimits.force`)."""
 
     def __init__(self, bridge: Bridge):
         self.bridge, self.limits = bridge, bridge.limits
+        lim = self.limits
+        hx, hy, below, above = lim.box
+        self.guard = Guard(SlaveLimits(depth=below, above=above, lateral=min(hx, hy),
+                                       force=lim.force, speed=lim.tip_speed))  # fmt: skip
         self.psm = None
         self.mode = "hold"
         self.halts: list[float] = []  # simulation times of watchdog halts [s]
@@ -423,6 +470,18 @@ class PSMBridge:
         self.q = psm.q_setpoint.copy()
         self.w = np.zeros(6)  # the applied wrench
         self.w_goal = np.zeros(6)
+
+    def _depth(self, p_base: np.ndarray) -> float:
+        """[m] below the undeformed surface (world z = 0) of a contact point (base frame)."""
+        return -float(self._T_wb[2, :3] @ p_base + self._T_wb[2, 3])
+
+    def _cap(self, p_base: np.ndarray):
+        """The guard's deepest depth this tick, the set-point at ``p_base`` (base frame)."""
+        return self.guard.cap(self._depth(p_base), self.psm.session.tool_force, self.dt)
+
+    def _limited(self) -> None:
+        self.bridge.counts["rate_limited"] += 1
+        self.bridge.flags |= FLAG_LIMITED
 
     def _in_box_base(self, p_base: np.ndarray) -> bool:
         p = self._T_wb[:3, :3] @ p_base + self._T_wb[:3, 3]
@@ -455,11 +514,12 @@ class PSMBridge:
                 self.mode = "halted"
         else:
             self._drive(psm)
-        if not self._in_box_base(psm.measured_cp()[:3, 3]) and self.mode not in ("hold", "halted"):
+        now = Reading(psm.measured_js(), psm.measured_cp(), psm.measured_cf(), psm)
+        tip = now.cp[:3, 3]
+        if not self._in_box_base(tip) and self.mode not in ("hold", "halted"):
             b.counts["workspace_halts"] += 1
             self._hold_here()
-        js = psm.measured_js()
-        b.send(k * self.dt, psm.measured_cp()[:3, 3], psm.measured_cf()[:3], js.position)
+        b.send(k * self.dt, tip, now.cf[:3], now.js.position, psm=now)
         self.pacer.wait(k)
 
     def _accept(self, cmd: Command) -> None:
@@ -492,16 +552,20 @@ class PSMBridge:
             reach = lim.tip_speed * dt
             if dist > reach:
                 step *= reach / dist
-                self.bridge.counts["rate_limited"] += 1
+                self._limited()
+            p = self.p + step
+            deepest = self.guard.held(self._depth(p), self._cap(self.p))
+            if deepest < self._depth(p):  # up along world z, to the guard's depth
+                p = p + self._T_wb[2, :3] * (self._depth(p) - deepest)
                 self.bridge.flags |= FLAG_LIMITED
-            self.p = self.p + step
+            step, self.p = p - self.p, p
             psm.servo_cp(self.p, step / dt)
         elif self.mode == "servo_jp":
             limit = np.array(lim.joint_speed) * dt
             q = _step_towards(self.q, self.q_goal, limit)
             if np.any(q != self.q_goal):
-                self.bridge.counts["rate_limited"] += 1
-                self.bridge.flags |= FLAG_LIMITED
+                self._limited()
+            q = self._guarded(psm, q)
             if not self._in_box_base(psm.arm.fk(q)[:3, 3]):
                 self.bridge.counts["workspace_halts"] += 1
                 self._hold_here()
@@ -513,6 +577,18 @@ class PSMBridge:
             limit[3:] = lim.force_rate * dt * lim.torque / lim.force
             self.w = _step_towards(self.w, self.w_goal, limit)
             psm.servo_cf(self.w)
+
+    def _guarded(self, psm, q: np.ndarray) -> np.ndarray:
+        """The joint step from the set-point towards ``q`` shortened to the guard's depth
+        (linearly in the joints; if the arm's curvature still takes it deeper, no step)."""
+        p0 = psm.arm.fk(self.q)[:3, 3]
+        d0, d1 = self._depth(p0), self._depth(psm.arm.fk(q)[:3, 3])
+        deepest = self.guard.held(d1, self._cap(p0))
+        if d1 <= deepest:
+            return q
+        self.bridge.flags |= FLAG_LIMITED
+        q = self.q + (q - self.q) * max(0.0, (deepest - d0) / (d1 - d0))
+        return q if self._depth(psm.arm.fk(q)[:3, 3]) <= deepest + 1e-12 else self.q.copy()
 
 
 class UDPMaster:

@@ -88,6 +88,18 @@ class SlaveLimits:
         }
 
 
+def depth_limit(validity, force: bool = False) -> float:
+    """[m] the deepest a slave may go in a tissue of library ``validity`` (a
+    :class:`~tissuesim.library.Validity` or None): the workspace box, never the tissue's
+    thickness, and not beyond its measured depth unless ``force``."""
+    depth = WORKSPACE_BOX[2]
+    if validity is not None and validity.thickness_m is not None:
+        depth = min(depth, validity.thickness_m)
+    if validity is not None and not force:
+        depth = min(depth, validity.depth_m)
+    return depth
+
+
 class Guard:
     """Cuts slave targets to ``limits`` and counts every cut."""
 

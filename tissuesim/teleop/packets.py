@@ -47,7 +47,8 @@ State (bridge to client), :data:`STATE_SIZE` = 152 bytes::
 ``size`` (not exactly 68 bytes), ``malformed`` (magic, version, kind, flags,
 reserved or checksum), ``non_finite`` (a NaN or infinity in ``values``).
 Ranges, staleness and the sender are the bridge's business
-(:mod:`tissuesim.teleop.bridge`).
+(:mod:`tissuesim.teleop.bridge`). :class:`BinaryFormat` is this format as the bridge
+plugs it in (the other one: :class:`tissuesim.teleop.streamer.DvrkJson`).
 """
 
 import math
@@ -141,3 +142,21 @@ def decode_state(data: bytes) -> State | None:
         return None
     return State(names[f[2]], f[4], f[5], f[6], tuple(f[7:10]), tuple(f[10:13]),
                  tuple(f[13:19]), tuple(f[19:22]), f[22], f[3])  # fmt: skip
+
+
+class BinaryFormat:
+    """The binary wire format as the bridge uses it (``--format binary``): a datagram is one
+    command; every tick one state packet."""
+
+    name = "binary"
+    max_command = COMMAND_SIZE
+    """[bytes] a longer datagram is refused as ``oversized`` unread."""
+
+    def decode(self, data: bytes) -> tuple[Command, ...] | str:
+        """The datagram's commands (one), or the reason it is refused. Never raises."""
+        cmd = decode_command(data)
+        return cmd if isinstance(cmd, str) else (cmd,)
+
+    def encode(self, state: State, psm=None) -> tuple[bytes, ...]:
+        """The datagrams of one tick's state (``psm``: unused, the packet holds it all)."""
+        return (encode_state(state),)
