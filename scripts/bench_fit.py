@@ -28,7 +28,8 @@ within 1.5 % of peak RMSE and 5 % largest error on every left-out rate); and the
 cost of a 1 ms step of a 32 x 32 distributed tissue (the quasi-static surface,
 a kinematic flat punch) with the fractional element against the nonlinear
 Wiechert (goal: at most 2x). ``--part loo`` or ``--part tissue`` runs that part
-alone; the other entries of the saved JSON keep their last numbers.
+alone; the other entries of the saved JSON keep their last numbers (``--part loo
+--models M ...``: those models' rows alone).
 """
 
 import argparse
@@ -72,20 +73,30 @@ def power_law_curves(every: int) -> list[fit.FitCurve]:
     return out
 
 
-def leave_one_rate_out(tiny: bool) -> dict:
-    """Every model fitted to three rates, predicting the fourth; ranked by the worst."""
+def _loo_models() -> dict:
+    """Every registered model."""
+    return {name: fit.model_class(name) for name in fit.FIT_ORDER}
+
+
+def leave_one_rate_out(tiny: bool, only: list[str] | None = None, saved: dict | None = None
+                       ) -> dict:  # fmt: skip
+    """Every model fitted to three rates, predicting the fourth; ranked by the worst.
+    ``only``: these models alone, their rows replacing those of ``saved`` (the others
+    kept)."""
     from tissuesim.fit.validation import leave_one_out
 
     curves = power_law_curves(every=50 if tiny else 10)
-    names = ("kelvin", "nonlinear-fractional-wiechert") if tiny else fit.FIT_ORDER
-    rows = []
+    models = _loo_models()
+    names = only or (("kelvin", "nonlinear-fractional-wiechert") if tiny else list(models))
+    rows = [r for r in (saved or {}).get("models", []) if r["model"] not in names]
     for name in names:
+        cls = models[name]
         t0 = time.perf_counter()
-        v = leave_one_out(name, curves, starts=1 if tiny else 2)
+        v = leave_one_out(cls, curves, starts=1 if tiny else 2)
         rows.append(
             {
                 "model": name,
-                "parameters": len(fit.make_space(fit.model_class(name), curves).names),
+                "parameters": len(fit.make_space(cls, curves).names),
                 "rmse_fraction_of_peak": [c.rmse_fraction_of_peak for c in v.left_out],
                 "max_error_fraction_of_peak": [c.max_error_fraction_of_peak for c in v.left_out],
                 "worst_rmse_fraction_of_peak": v.worst_error,
@@ -102,8 +113,9 @@ def leave_one_rate_out(tiny: bool) -> dict:
 
 
 def tissue_step(tiny: bool) -> dict:
-    """Wall time of a 32 x 32 palpation (kinematic flat punch, 3 mm held) per 1 ms step,
-    nonlinear Wiechert (Table 4.6) against the fractional element of equal springs."""
+    """Wall time of a 32 x 32 palpation (kinematic flat punch, 3 mm held) per 1 ms step
+    (median of 5 runs, the two models alternated), nonlinear Wiechert (Table 4.6) against
+    the fractional element of equal springs; the ratio is the median over the pairs."""
     from tissuesim.indenters import Indenter
     from tissuesim.palpation import Palpation, palpate
     from tissuesim.rheology import NonlinearFractionalWiechert
@@ -116,20 +128,20 @@ def tissue_step(tiny: bool) -> dict:
     )
     history = protocols.ramp_hold(3e-3, 100e-3 / 60, 0.5 if tiny else 5.0, 1e-3)
     scene = SceneSpec(arm="mocap", indenter=Indenter("flat", 30e-3), grid=GridSpec(32, 32))
-    out = {}
-    for label, params in (("nonlinear-wiechert", nw), ("nonlinear-fractional-wiechert", frac)):
-        palpate(Palpation(scene, params, protocols.ramp_hold(1e-3, 1e-2, 0.01, 1e-3)))  # compile
-        times = []
-        for _ in range(1 if tiny else 3):
+    models = {"nonlinear-wiechert": nw, "nonlinear-fractional-wiechert": frac}
+    for params in models.values():  # compile
+        palpate(Palpation(scene, params, protocols.ramp_hold(1e-3, 1e-2, 0.01, 1e-3)))
+    runs = {label: [] for label in models}
+    for _ in range(1 if tiny else 5):  # alternated: a shared machine's load drifts
+        for label, params in models.items():
             t0 = time.perf_counter()
             palpate(Palpation(scene, params, history))
-            times.append(time.perf_counter() - t0)
-        us = 1e6 * min(times) / history.t.size
-        out[label] = {"us_per_step": us, "branches": params.network().nb}
-    fractional, nonlinear = (
-        out[k]["us_per_step"] for k in ("nonlinear-fractional-wiechert", "nonlinear-wiechert")
-    )
-    out["ratio"] = fractional / nonlinear
+            runs[label].append(1e6 * (time.perf_counter() - t0) / history.t.size)
+    out = {label: {"us_per_step": float(np.median(us)), "branches": models[label].network().nb,
+                   "us_per_step_runs": us} for label, us in runs.items()}  # fmt: skip
+    pairs = np.divide(*(runs[k] for k in ("nonlinear-fractional-wiechert", "nonlinear-wiechert")))
+    out["ratio"] = float(np.median(pairs))  # the median of the alternated pairs' ratios
+    out["ratio_runs"] = pairs.tolist()
     return out
 
 
@@ -224,10 +236,15 @@ def main() -> None:
     parser.add_argument("--max-nm-evals", type=int, default=50_000)
     parser.add_argument("--tiny", action="store_true", help="check the script runs (seconds)")
     parser.add_argument("--part", choices=("all", "loo", "tissue"), default="all")
+    parser.add_argument("--models", nargs="+", help="with --part loo: these models only "
+                        "(their rows replace the saved ones)")  # fmt: skip
     args = parser.parse_args()
     if args.part != "all":
         saved = json.loads(args.out.read_text()) if args.out.exists() else {}
-        part = leave_one_rate_out(args.tiny) if args.part == "loo" else tissue_step(args.tiny)
+        if args.part == "loo":
+            part = leave_one_rate_out(args.tiny, args.models, saved.get("leave_one_rate_out"))
+        else:
+            part = tissue_step(args.tiny)
         key = "leave_one_rate_out" if args.part == "loo" else "tissue_step_32x32"
         saved.update({key: part, "machine": describe_machine()})
         saved.setdefault("goals", {}).update(_issue25_goals(saved))

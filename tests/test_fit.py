@@ -365,8 +365,8 @@ def test_fit_all_ranks_by_bic_alone(monkeypatch):
     from types import SimpleNamespace
 
     n = len(fit.FIT_ORDER)
-    assert math.gcd(7, n) == 1
-    bic = {name: (7 * i) % n for i, name in enumerate(fit.FIT_ORDER)}  # a permutation
+    step = next(k for k in range(5, n) if math.gcd(k, n) == 1)
+    bic = {name: (step * i) % n for i, name in enumerate(fit.FIT_ORDER)}  # a permutation
     from tissuesim.fit import optimizers
 
     monkeypatch.setattr(

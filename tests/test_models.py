@@ -231,5 +231,5 @@ def test_every_model_is_registered():
     assert set(MODELS) == {
         "kelvin-voigt", "maxwell", "kelvin", "maxwell-kelvin", "wiechert",
         "generalized-maxwell", "two-phase", "nonlinear-wiechert", "nonlinear-wiechert-n", "qlv",
-        "fractional-wiechert", "nonlinear-fractional-wiechert", "qlv-fung",
+        "fractional-wiechert", "nonlinear-fractional-wiechert", "qlv-fung", "qlv-fractional",
     }  # fmt: skip

@@ -271,10 +271,9 @@ def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
     state (depths, forces, consistent tangents, branch extensions and forces, rates) of
     the driven elements. The liver takes the vectorised fast pass at every loading and
     holding step, with one parameter set (uniform) or one per node (mixed), and also
-    while retracting slower than it relaxes (the force stays positive); sample 12's stiff
-    branches (-h g' up to 0.2, beyond
-    phi1's series range) are refused by the fast pass along the ramp, stepped node by
-    node, and taken again once they have relaxed in the hold."""
+    while retracting slower than it relaxes (the force stays positive); so do sample 12's
+    stiff branches (-h g' up to 0.2, beyond phi1's series range: the fast pass's doubled
+    phi1)."""
     t = np.arange(0, 0.8, 1e-3)
     depth = np.interp(t, [0, 0.3, 0.5, 0.8], [0, 4e-3, 4e-3, 3.6e-3])  # retracts slowly
     net = model.network().scaled(factors)
@@ -287,10 +286,7 @@ def test_pressed_nodes_equal_the_elements_driven_to_the_surface(model, factors):
             _assert_same_state(step, driven)
     assert states[-1].touch.all()  # still pressed: both relax slower than this retraction
     fast = np.array([step.fast.all() for step in states])
-    if model is LIVER or model is KELVIN_VOIGT:  # the parallel damper takes it too
-        assert fast[1:].all() and not fast[0]  # step 0 is a jump (h = 0): node by node
-    else:  # achieved: fast at steps 1-3 and again from step 432 (branches relaxed)
-        assert not fast[4:301].any() and fast[450:501].all()
+    assert fast[1:].all() and not fast[0]  # step 0 is a jump (h = 0): node by node
 
 
 def test_a_step_with_pressed_released_and_resting_nodes_treats_each_as_alone():

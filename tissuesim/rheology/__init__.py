@@ -17,6 +17,7 @@ from tissuesim.rheology.network import Network
 from tissuesim.rheology.nonlinear_wiechert import NonlinearWiechert
 from tissuesim.rheology.nonlinear_wiechert_n import NonlinearWiechertN
 from tissuesim.rheology.qlv import QuasiLinearViscoelastic
+from tissuesim.rheology.qlv_fractional import FractionalQLV
 from tissuesim.rheology.qlv_fung import FungQLV
 from tissuesim.rheology.two_phase import TwoPhaseWiechert
 from tissuesim.rheology.wiechert import Wiechert
@@ -37,6 +38,7 @@ MODELS: dict[str, type[ModelParams]] = {
         FractionalWiechert,
         NonlinearFractionalWiechert,
         FungQLV,
+        FractionalQLV,
     )
 }
 
@@ -54,6 +56,7 @@ def model_class(name: str) -> type[ModelParams]:
 __all__ = [
     "MODELS",
     "Elements",
+    "FractionalQLV",
     "FractionalWiechert",
     "FungQLV",
     "GeneralizedMaxwell",

@@ -30,7 +30,10 @@ held 30 s) against the exact response of spring and spring-pot within 0.05 % of
 peak at ``alpha = 0.1`` and 0.39 % at 0.5 (1.5 % at 0.9 after a 0.1 s ramp, where
 the hold's first 10 ms leave the window). The memory is bounded: beyond 1e3 s the
 element relaxes to an exponential; below 1e-3 s it is a damper. Cost: 15 branches
-against the nonlinear Wiechert's 2 (a 1024-element step about 8x as long).
+against the nonlinear Wiechert's 2; in the tissue grid, with today's kernel, also the
+node-by-node path: the branches of 1-30 ms take ``phi1`` beyond the vectorised fast
+pass's series range at 1 ms steps (docs/fitting.md: 530 against 27 us per 1024-node
+step).
 
 Models (parameters SI; ``c`` [N/m] is the spring-pot's coefficient with time in
 seconds, i.e. ``c`` [N s^alpha / m] written at the reference time 1 s):

@@ -137,6 +137,28 @@ def _phi1_series(z: float) -> float:
 
 phi1_series = njit(inline="always", cache=True)(_phi1_series)
 
+_PHI1_DOUBLINGS = 12
+PHI1_STIFF = _PHI1_SERIES * 2.0**_PHI1_DOUBLINGS
+"""-z down to which the fast pass evaluates phi1 by doubling (81.92): a branch whose
+relaxation time is far shorter than the step (the spring-pot's 1 ms branches at 1 ms)."""
+
+
+def _phi1_doubled(z: float) -> float:
+    """phi1 for ``-PHI1_STIFF < z < _PHI1_SERIES`` as plain arithmetic (no library call,
+    no division: a loop of it vectorises): the series at ``z / 2^12``, then 12 times
+    ``phi1(2y) = phi1(y) (1 + y phi1(y) / 2)`` (exact: ``e^2y - 1 = (e^y - 1)(e^y + 1)``).
+    Within 3 ulp of ``expm1(z) / z`` (measured, tests/test_kernel_stiff.py); the series
+    itself, bit for bit, where ``|z| < _PHI1_SERIES``."""
+    y = z * (1.0 / 2.0**_PHI1_DOUBLINGS)
+    p = phi1_series(y)
+    for _ in range(_PHI1_DOUBLINGS):
+        p = p * (1.0 + 0.5 * y * p)
+        y = y + y
+    return phi1_series(z) if abs(z) < _PHI1_SERIES else p
+
+
+phi1_doubled = njit(inline="always", cache=True)(_phi1_doubled)
+
 
 def _phi1(z: float) -> float:
     if abs(z) < _PHI1_SERIES:
@@ -330,18 +352,19 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
     the step's update keeping branch extensions positive, for ``kappa >= 0``),
     or unloading with the force at ``s`` still not negative (a held indenter's
     sub-micrometre jitter, a slow retraction). The others (released nodes,
-    arguments outside the fast exponential's or phi1's series range) go node
-    by node.
+    arguments outside the fast exponential's range or phi1's, ``-PHI1_STIFF < z <
+    0.02``) go node by node.
 
     Returns 0 on success, 1 if a force is not finite, 2 if a free depth did
     not converge.
     """
     inv_h = 1.0 / h if h > 0.0 else 0.0
-    F, KT, D, E, FJ, P, bits, fast = scratch
+    F, KT, D, E, FJ, P, bits, stiff, fast = scratch
     n_fast = 0
     if h > 0.0 and not gated:
         uniform = pe.shape[1] == 1
-        _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, fast)
+        _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff,
+                   fast)  # fmt: skip
         for i in range(s.shape[0]):
             n_fast += fast[i]
     else:
@@ -359,6 +382,8 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
             if not math.isfinite(F[i]):
                 code = 1
     else:
+        if n_fast:
+            _commit_fast_branches(sb, D, E, FJ, fast)
         code = _contact_nodes(s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, D, E,
                               FJ, fast)  # fmt: skip
     total, deepest = 0.0, -math.inf
@@ -430,38 +455,74 @@ def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull):
 
 def contact_scratch(n: int, nb: int) -> tuple:
     """Work arrays of :func:`contact_advance` for ``n`` nodes of ``nb`` branches (see
-    :func:`_fast_pass`): ``F, KT, D, E, FJ, P, bits, fast``. ``P`` has a row even without
-    branches: the fast pass keeps the k0 spring's exponential in ``P[0]``."""
+    :func:`_fast_pass`): ``F, KT, D, E, FJ, P, bits, stiff, fast``. ``P`` has a row even
+    without branches: the fast pass keeps the k0 spring's exponential in ``P[0]``.
+    ``stiff`` marks from step to step the branches that take the wide phi1 (it decides
+    the cost alone, not the results)."""
     branch = lambda rows=nb: np.zeros((rows, n))  # noqa: E731
     return (np.zeros(n), np.zeros(n), branch(), branch(), branch(), branch(max(nb, 1)),
-            np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.uint8))  # fmt: skip
+            np.zeros(n, dtype=np.int64), np.zeros(nb, dtype=np.uint8),
+            np.zeros(n, dtype=np.uint8))  # fmt: skip
 
 
 @njit(inline="always", cache=True)
-def _fast_branch(kob, kap, h, d_old, ekd, dr, lo, hi):
+def _fast_branch(kob, kap, h, d_old, ekd, dr, lo, hi, doubled):
     """One branch of :func:`node` at a trial depth, as plain arithmetic: the new extension,
     the reduced exponential of ``kap`` times it (:func:`_exp_reduced`), phi1, and the fast
-    pass's flags for it (phi1 in its series range and the exponential in range; and the
-    branch not in tension)."""
+    pass's flags for it (phi1 in range and the exponential in range; and the branch not in
+    tension), and whether ``-z`` reached the series range. phi1 is its series, or with
+    ``doubled`` :func:`_phi1_doubled` (a wider range at about 1.5x the branch's cost)."""
     a = -kob * h * ekd
     work = a * d_old
     z = kap * work + a
-    p = phi1_series(z)
+    p = phi1_doubled(z) if doubled else phi1_series(z)
     dj = d_old + p * (dr + work)
     x = kap * dj
     poly, k = exp_reduced(min(max(x, lo), hi))
     # bit 0: the arithmetic is in range; bit 1: also no branch in tension (see _fast_pass)
-    ok = (abs(z) < _PHI1_SERIES) & (x < hi) & (x > lo)
+    z_lo = -PHI1_STIFF if doubled else -_PHI1_SERIES
+    ok = (z > z_lo) & (z < _PHI1_SERIES) & (x < hi) & (x > lo)
     flags = np.uint8(ok) * np.uint8(1 + 2 * (d_old >= 0.0))
-    return dj, poly, k, p, flags
+    return dj, poly, k, p, flags, z <= -_PHI1_SERIES
 
 
 @njit(inline="always", cache=True)
-def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, fast):
+def _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, doubled):
+    """Branch ``j`` of every node (:func:`_fast_branch`): its flags and-ed into ``fast``;
+    returns whether some node's ``-z`` reached phi1's series range."""
+    lo, hi = FAST_EXP_RANGE
+    d_old, ekd, r0 = sb[0, j], sb[1, j], se[1]
+    seen = False
+    if uniform:
+        kob, kap = pb[2, j, 0], pb[1, j, 0]
+        for i in range(s.shape[0]):
+            dj, poly, k, p, ok, beyond = _fast_branch(kob, kap, h, d_old[i], ekd[i],
+                                                          s[i] - r0[i], lo, hi,
+                                                          doubled)  # fmt: skip
+            fast[i] &= ok
+            seen |= beyond
+            bits[i] = (np.int64(k) + 1023) << 52
+            Dj[i], Ej[i], Pj[i] = dj, poly, p
+    else:
+        kob_n, kap_n = pb[2, j], pb[1, j]
+        for i in range(s.shape[0]):
+            dj, poly, k, p, ok, beyond = _fast_branch(kob_n[i], kap_n[i], h, d_old[i],
+                                                          ekd[i], s[i] - r0[i], lo, hi,
+                                                          doubled)  # fmt: skip
+            fast[i] &= ok
+            seen |= beyond
+            bits[i] = (np.int64(k) + 1023) << 52
+            Dj[i], Ej[i], Pj[i] = dj, poly, p
+    return seen
+
+
+@njit(inline="always", cache=True)
+def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff,
+               fast):  # fmt: skip
     """Evaluate every node at ``s`` as :func:`node` would: force ``F``, tangent ``KT``,
     and per branch the extension ``D``, ``exp(kappa D)`` ``E``, force ``FJ``, phi1 ``P``;
-    mark in ``fast`` the nodes whose result can be committed as it is (phi1's series
-    range, no exponential beyond the fast range, and either the loading condition of
+    mark in ``fast`` the nodes whose result can be committed as it is (phi1 in range,
+    no exponential beyond the fast range, and either the loading condition of
     :func:`contact_advance` or a force at ``s`` that is not negative). While the pass
     runs, ``fast`` holds two bits per node: 1, the arithmetic is in range; 2, the node is
     also loading with no branch in tension.
@@ -471,43 +532,44 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
     one set per node in order (``pid`` the identity, see
     :func:`tissuesim.rheology.elements.kernel_params`). Not for gated (two-phase)
     networks or jumps (``h = 0``). The exponential is :func:`_exp_reduced` (within 1 ulp
-    of the node path's), its ``2^k`` built from exponent bits in ``bits``."""
+    of the node path's), its ``2^k`` built from exponent bits in ``bits``. phi1 is its
+    series (bit for bit the node path's) or, in a branch marked in ``stiff`` ``(nb,)``,
+    :func:`_phi1_doubled` (the same series where ``|z| < 0.02``, and ``-z`` up to
+    :data:`PHI1_STIFF` within 3 ulp of the node path). A branch is marked, for good, at
+    the first step where some node's ``-z`` reaches the series range, and that step's
+    pass is repeated: every such node gets the doubled phi1, whatever the history, so a
+    node's result depends on its own state only; the mark decides the cost alone (a
+    marked branch costs about 1.5x)."""
     n, nb = s.shape[0], pb.shape[1]
     lo, hi = FAST_EXP_RANGE
     scale = bits.view(np.float64)
-    x0, r0 = se[0], se[1]
-    for i in range(n):
-        fast[i] = np.uint8(1 + 2 * ((s[i] >= x0[i]) & (x0[i] >= 0.0)))
-        F[i] = 0.0
-        KT[i] = 0.0
-    for j in range(nb):
-        d_old, ekd, Dj, Ej, FJj, Pj = sb[0, j], sb[1, j], D[j], E[j], FJ[j], P[j]
-        if uniform:
-            kob, kap = pb[2, j, 0], pb[1, j, 0]
-            for i in range(n):
-                dj, poly, k, p, ok = _fast_branch(kob, kap, h, d_old[i], ekd[i], s[i] - r0[i],
-                                                  lo, hi)  # fmt: skip
-                fast[i] &= ok
-                bits[i] = (np.int64(k) + 1023) << 52
-                Dj[i], Ej[i], Pj[i] = dj, poly, p
-        else:
-            kob_n, kap_n = pb[2, j], pb[1, j]
-            for i in range(n):
-                dj, poly, k, p, ok = _fast_branch(kob_n[i], kap_n[i], h, d_old[i], ekd[i],
-                                                  s[i] - r0[i], lo, hi)  # fmt: skip
-                fast[i] &= ok
-                bits[i] = (np.int64(k) + 1023) << 52
-                Dj[i], Ej[i], Pj[i] = dj, poly, p
+    x0 = se[0]
+    for _attempt in range(2):  # again only if a branch became stiff (then it is marked)
         for i in range(n):
-            q = 0 if uniform else i
-            kj, kap = pb[0, j, q], pb[1, j, q]
-            e = Ej[i] * scale[i]
-            dj = Dj[i]
-            fj = kj * dj * e
-            Ej[i] = e
-            FJj[i] = fj
-            F[i] += fj
-            KT[i] += kj * e * (1.0 + kap * dj) * Pj[i]
+            fast[i] = np.uint8(1 + 2 * ((s[i] >= x0[i]) & (x0[i] >= 0.0)))
+            F[i] = 0.0
+            KT[i] = 0.0
+        again = False
+        for j in range(nb):
+            Dj, Ej, FJj, Pj = D[j], E[j], FJ[j], P[j]
+            # (constant last arguments: each inlined copy compiles to one loop, no select)
+            if stiff[j]:
+                _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, True)
+            elif _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, False):
+                stiff[j] = 1  # a node left phi1's series range: wide from now on
+                again = True
+            for i in range(n):
+                q = 0 if uniform else i
+                kj, kap = pb[0, j, q], pb[1, j, q]
+                e = Ej[i] * scale[i]
+                dj = Dj[i]
+                fj = kj * dj * e
+                Ej[i] = e
+                FJj[i] = fj
+                F[i] += fj
+                KT[i] += kj * e * (1.0 + kap * dj) * Pj[i]
+        if not again:
+            break
     E0 = P[0]  # free again: the k0 spring's reduced exponential
     for i in range(n):
         x = pe[1, 0 if uniform else i] * s[i]
@@ -526,14 +588,26 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
 
 
 @njit(inline="always", cache=True)
+def _commit_fast_branches(sb, D, E, FJ, fast):
+    """The branch states of the nodes marked ``fast`` from the fast pass's ``D, E, FJ``,
+    row by row (contiguous, a select per node: it vectorises; node by node the rows are
+    strided: about 3 ns per branch and node, 100 us of a 15-branch 1024-node step)."""
+    for j in range(sb.shape[1]):
+        d, e, fj, Dj, Ej, FJj = sb[0, j], sb[1, j], sb[2, j], D[j], E[j], FJ[j]
+        for i in range(fast.shape[0]):
+            old = fast[i] == 0
+            d[i] = d[i] if old else Dj[i]
+            e[i] = e[i] if old else Ej[i]
+            fj[i] = fj[i] if old else FJj[i]
+
+
+@njit(inline="always", cache=True)
 def _contact_nodes(s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, D, E, FJ, fast):
     nb = pb.shape[1]
     for i in range(s.shape[0]):
         q = pid[i]
         si = s[i]
-        if fast[i]:  # evaluated by _fast_pass: commit
-            for j in range(nb):
-                sb[0, j, i], sb[1, j, i], sb[2, j, i] = D[j, i], E[j, i], FJ[j, i]
+        if fast[i]:  # evaluated by _fast_pass: commit (its branches are, already)
             se[2, i] = (si - se[0, i]) * inv_h
             se[0, i] = si
             se[1, i] = si
