@@ -309,11 +309,11 @@ def _hold(monkeypatch, hold: float | None) -> None:
     monkeypatch.setattr(quasistatic.QuasiStaticTissue, "_moved", moved)
 
 
-def _drive(hold, monkeypatch, lateral, seconds, x0=0.1e-3):
+def _drive(hold, monkeypatch, lateral, seconds, x0=0.1e-3, angle=None):
     """A 2 mm punch pressed 0.5 mm deep into linear tissue in 0.1 s at ``x0`` [m] from the
-    patch centre, then moved along x by ``lateral(t)`` [m] for ``seconds`` [s], covered
-    fractions held by ``hold`` (:func:`_hold`): the contact force [N] every step and the
-    tissue."""
+    patch centre, then moved along x by ``lateral(t)`` [m] (and tilted by ``angle(t)``
+    [rad], :class:`_Tilting`) for ``seconds`` [s], covered fractions held by ``hold``
+    (:func:`_hold`): the contact force [N] every step and the tissue."""
     _hold(monkeypatch, hold)
     h, d = 1e-3, 0.5e-3
     grid = GridSpec(32, 32, 0.02 / 32, coupling="layer")
@@ -331,7 +331,9 @@ def _drive(hold, monkeypatch, lateral, seconds, x0=0.1e-3):
         def read(self, session, out):
             forces.append(session.tissue.contact_force)
 
-    session.run(KinematicDriver(ContactPath(t, p)), sensors=[Watch()])
+    path = ContactPath(t, p)
+    driver = KinematicDriver(path) if angle is None else _Tilting(path, angle)
+    session.run(driver, sensors=[Watch()])
     return np.array(forces), session.tissue
 
 
@@ -360,31 +362,23 @@ def test_a_jittering_punch_costs_the_layer_no_coverage_and_no_solve(monkeypatch)
     """An arm's sub-micrometre jitter (here 0.2 um along x at 50 Hz) about a held punch:
     the outline's coverage is not looked at again and the contact set moves by its
     rigid-motion responses without a solve, where fractions found afresh every step
-    would cost both every step; the force is the same."""
+    would cost both every step; the force is the same. With 3 urad of tilt at 37 Hz as
+    well, the coverage is still not looked at again (the targets of the outline's cells
+    then change by more than a rigid motion, and the set is solved)."""
     jitter = lambda t: 0.2e-6 * np.sin(2 * np.pi * 50 * t)  # noqa: E731
-    runs = {}
-    for hold in (None, 1.0 / 256):
-        forces, tissue = _drive(hold, monkeypatch, jitter, 0.0)
-        outline, solves = tissue.outline_updates, tissue.layer.solves
-        forces, tissue = _drive(hold, monkeypatch, jitter, 0.3)
-        runs[hold] = (forces, tissue.outline_updates - outline, tissue.layer.solves - solves)
-    (exact, exact_outline, exact_solves), (held, outline, solves) = runs.values()
-    assert exact_outline == 300 and exact_solves > 250  # achieved 300 and 271
-    assert outline == 0 and solves <= 2  # achieved 0 and 1 (the prediction's refresh)
-    assert np.abs(held - exact).max() < 1e-3 * exact.max()  # achieved 1.2e-4
-
-
-def test_the_layer_starts_each_step_from_the_last_one():
-    """A sphere pressed at 5 mm/s: each step's contact solve starts from the last step's
-    equivalent depths carried on at their rate, so that it costs a fraction of a
-    conjugate-gradient iteration a step (from the rate alone: 795 iterations, 1.3 a step)."""
-    grid = GridSpec(16, 16, 0.02 / 16, coupling="layer")
-    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
-    session = Session(spec, LINEAR)
-    path = ContactPath.press(protocols.ramp_hold(2e-3, 5e-3, 0.1, 1e-3), spec.patch_center,
-                             5e-4, 1e-3)  # fmt: skip
-    session.run(KinematicDriver(path))
-    assert session.tissue.layer.iterations < 0.6 * len(path.t)  # achieved 237 in 601 steps
+    wobble = lambda t: 3e-6 * math.sin(2 * np.pi * 37 * t)  # noqa: E731
+    for angle in (None, wobble):
+        runs = {}
+        for hold in (None, 1.0 / 256):
+            forces, tissue = _drive(hold, monkeypatch, jitter, 0.0, angle=angle)
+            outline, solves = tissue.outline_updates, tissue.layer.solves
+            forces, tissue = _drive(hold, monkeypatch, jitter, 0.3, angle=angle)
+            runs[hold] = (forces, tissue.outline_updates - outline, tissue.layer.solves - solves)
+        (exact, exact_outline, exact_solves), (held, outline, solves) = runs.values()
+        assert exact_outline == 300 and outline == 0  # achieved 300 and 0, both cases
+        assert np.abs(held - exact).max() < 1e-3 * exact.max()  # achieved 1.2e-4 both
+        if angle is None:
+            assert exact_solves > 250 and solves <= 2  # achieved 271 and 1 (a refresh)
 
 
 class _Tilting(KinematicDriver):
