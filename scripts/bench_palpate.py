@@ -16,21 +16,23 @@ the same depth. The material models differ: this compares cost at equal
 surface resolution.
 
 Also: the default main job (``tissuesim palpate``, 12.4 s simulated, all its
-outputs) as a subprocess, wall time including start-up, and rerun's cost.
+outputs) as a subprocess, wall and CPU time including start-up, with the load average,
+and rerun's and the plot's cost (``--main-job-only``: that measurement alone).
 
 Goals (issue 11): 32 x 32 >= 10x real time, 64 x 64 >= 3x, 128 x 128 >= 1x;
 tissue contact >= 10x faster than MuJoCo contact at 32 x 32; p99 <= 2x median;
-the default main job <= 3 s. The layer (``--coupling layer``, issue 21): the PSM
-drives a 10 mm flat punch (inside the patch: the layer continues beyond it) 2 mm
-into beef-liver-A (linear: the progressive liver law is extrapolated far beyond its
-data under a punch's edge, docs/layer.md); 32 x 32 >= 5x real time with p99 < 1 ms,
-64 x 64 >= 1x. One process at a time: run it on a quiet
-machine. Prints and saves JSON.
+the default main job <= 2.5 s of wall time (issue 22; 3 s in issue 11). The layer
+(``--coupling layer``, issue 21): the PSM drives a 10 mm flat punch (inside the patch:
+the layer continues beyond it) 2 mm into beef-liver-A (linear: the progressive liver
+law is extrapolated far beyond its data under a punch's edge, docs/layer.md);
+32 x 32 >= 5x real time with p99 < 1 ms, 64 x 64 >= 1x. One process at a time: run it
+on a quiet machine. Prints and saves JSON.
 """
 
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -112,23 +114,38 @@ def flexcomp(n: int, steps: int) -> dict:
             "mujoco_warnings": data.warning.number.tolist()}  # fmt: skip
 
 
+def _child_cpu_s() -> float:
+    """[s] user + system CPU time of the finished child processes so far."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def main_job(repeats: int) -> dict:
-    """``tissuesim palpate`` on its defaults in a fresh folder: wall time [s] with start-up."""
+    """``tissuesim palpate`` on its defaults in a fresh folder, with all its outputs and
+    without the recording and the plot: wall and CPU (user + system, every thread) time
+    [s] with start-up, and the load average (1 min) before each run. On a shared machine
+    the wall time follows the load; the CPU time much less."""
     exe = Path(sys.executable).with_name("tissuesim")
     # as on a user's machine: bytecode cached (some sandboxes set PYTHONDONTWRITEBYTECODE)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     subprocess.run([str(exe), "--version"], check=True, capture_output=True, env=env)
-    walls, walls_off = [], []
+    runs: dict[str, dict[str, list]] = {"all": {}, "off": {}}
     for _ in range(repeats):
-        for argv, store in (([], walls), (["--rerun", "off", "--no-plot"], walls_off)):
+        for argv, key in (([], "all"), (["--rerun", "off", "--no-plot"], "off")):
             with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
+                load, cpu, t0 = os.getloadavg()[0], _child_cpu_s(), time.perf_counter()
                 subprocess.run([str(exe), "palpate", *argv], cwd=tmp, check=True,
                                capture_output=True, env=env)  # fmt: skip
-                store.append(time.perf_counter() - t0)
-    return {"command": "tissuesim palpate", "wall_s": walls,
-            "wall_s_median": float(np.median(walls)),
-            "without_rerun_and_plot_s_median": float(np.median(walls_off))}  # fmt: skip
+                wall = time.perf_counter() - t0
+                for name, value in (("wall", wall), ("cpu", _child_cpu_s() - cpu),
+                                    ("load", load)):  # fmt: skip
+                    runs[key].setdefault(name, []).append(value)
+    all_, off = runs["all"], runs["off"]
+    return {"command": "tissuesim palpate", "wall_s": all_["wall"], "cpu_s": all_["cpu"],
+            "load_1min": all_["load"], "wall_s_median": float(np.median(all_["wall"])),
+            "cpu_s_median": float(np.median(all_["cpu"])),
+            "without_rerun_and_plot_s_median": float(np.median(off["wall"])),
+            "without_rerun_and_plot_cpu_s_median": float(np.median(off["cpu"]))}  # fmt: skip
 
 
 def main() -> None:
@@ -138,6 +155,10 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
     parser.add_argument("--repeats", type=int, default=3, help="runs of the main job")
     parser.add_argument(
+        "--main-job-only", action="store_true",
+        help="measure the main job only (print its JSON, save nothing)",
+    )  # fmt: skip
+    parser.add_argument(
         "--layer-grids",
         type=int,
         nargs="*",
@@ -145,6 +166,9 @@ def main() -> None:
         help="grids of the layer rows (PSM, 10 mm punch, beef-liver-A)",
     )
     args = parser.parse_args()
+    if args.main_job_only:
+        print(json.dumps(main_job(args.repeats), indent=2))
+        return
     ours(8, "tissue", 0.05)  # warm-up: loads the compiled code (0.4 s) outside every row
     ours(8, "mujoco", 0.05)
     rows = []
@@ -181,7 +205,7 @@ def main() -> None:
         speedups[str(n)] = entry
     goals = {"real_time_factor": {"32": 10.0, "64": 3.0, "128": 1.0},
              "vs_mujoco_contact_32": 10.0, "p99_over_median_max": 2.0,
-             "main_job_wall_s": 3.0}  # fmt: skip
+             "main_job_wall_s": 2.5}  # fmt: skip
     met = {
         f"real_time_{n}": row(int(n), "tissue")["real_time_factor"] >= g
         for n, g in goals["real_time_factor"].items() if int(n) in args.grids
@@ -200,7 +224,7 @@ def main() -> None:
             met[f"layer_real_time_{n}"] = layer["real_time_factor"] >= goal
             if n == 32:
                 met["layer_p99_32_below_1ms"] = layer["us_per_step_p99"] < 1000.0
-    met["main_job"] = job["wall_s_median"] <= 3.0
+    met["main_job"] = job["wall_s_median"] <= goals["main_job_wall_s"]
     result = {"benchmark": "bench_palpate", "machine": describe_machine(), "tissuesim": rows,
               "flexcomp": peers, "main_job": job, "speedups": speedups, "goals": goals,
               "goals_met": met}  # fmt: skip

@@ -2,9 +2,11 @@
 refusals, warnings and summary as ``tissuesim palpate`` / ``tissuesim scan --json``."""
 
 import json
+import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import tissuesim
@@ -174,6 +176,38 @@ def test_a_forced_palpation_reports_its_range_in_the_summary(capsys, monkeypatch
     assert _untimed(json.loads(dumps_json(summary))) == _untimed(printed)
 
 
+@pytest.mark.parametrize("scale", [1.0, -1.23e-3], ids=["newtons", "wide-tick-labels"])
+def test_the_main_job_s_figure_is_laid_out_and_drawn_once(scale, tmp_path, monkeypatch):
+    """Constrained layout, applied once, and one draw (savefig drew the figure twice, each
+    time laying it out and placing the "best" legends again): the panels fill the figure
+    (the default margins leave 12.5 % on the left) and every text is inside it, however
+    wide the tick labels."""
+    from matplotlib.figure import Figure
+
+    from tissuesim.plotting import plot_force_curves
+
+    draws = []
+    draw = Figure.draw
+    monkeypatch.setattr(Figure, "draw", lambda fig, r: (draws.append(fig), draw(fig, r))[1])
+    t = np.linspace(0.0, 12.4, 12401)
+    x = np.minimum(t, 2.4) * 100e-3 / 60
+    f = scale * np.where(t < 2.4, (x / 4e-3) ** 4, 0.5 + 0.5 * np.exp(2.4 - t))
+    curves = {"tissue reaction": f, "contact": f, "arm F/T": f}
+    plot_force_curves(tmp_path / "p.png", t, x, curves, title="a tissue: psm, flat, 32x32 nodes")
+    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (fig,) = set(draws)
+    assert len(draws) == 1
+    boxes = [ax.get_position() for ax in fig.axes]
+    # achieved 0.05 to 0.07 (left) and 0.99 (right) of the width with these labels
+    assert min(b.x0 for b in boxes) < 0.1 and max(b.x1 for b in boxes) > 0.95
+    renderer = fig.canvas.get_renderer()
+    # each panel with its tick labels, axis labels and legend, and the title, in the figure
+    for box in [ax.get_tightbbox(renderer) for ax in fig.axes] + [
+        fig._suptitle.get_window_extent(renderer)
+    ]:
+        assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1
+
+
 def test_the_layer_warns_after_the_run_in_the_result():
     """The layer's local strain under a small sphere exceeds the liver's measured strain."""
     job = PalpationJob(
@@ -237,6 +271,46 @@ def test_the_scan_summary_is_what_the_command_prints(capsys, monkeypatch, tmp_pa
     api = json.loads(dumps_json(job.run().summary({"csv": "s.csv"})))
     assert _untimed(api) == _untimed(printed)
     assert set(api) == set(printed)
+
+
+def test_the_palpate_command_sets_up_no_opengl_and_exits_without_collecting(tmp_path):
+    """``palpate`` renders nothing through MuJoCo, so it does not let ``import mujoco``
+    load glfw (which starts a Python subprocess to read its version: 0.2 s of the main
+    job), and a MUJOCO_GL the user set is kept; at exit the objects are frozen out of the
+    collector's sight (its passes over them cost 0.7 s of CPU), after every output is
+    written: the JSON is whole."""
+    code = (
+        "import atexit, gc, os, sys\n"
+        "atexit.register(lambda: print(gc.get_freeze_count() > 0, file=sys.stderr))\n"
+        "from tissuesim.cli import main\n"
+        "main(['palpate', '--arm', 'mocap', '--grid', '2', '--hold', '0.1s', '--rerun', 'off',"
+        " '--no-plot', '--out', 'p.csv', '--json'])\n"
+        "print('glfw' in sys.modules, os.environ['MUJOCO_GL'], file=sys.stderr)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    for given, expected in ((None, "False disable"), ("glfw", "True glfw")):
+        run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True, cwd=tmp_path,
+                             env=env if given is None else {**env, "MUJOCO_GL": given})  # fmt: skip
+        assert run.stderr.strip().splitlines()[-2:] == [expected, "True"]
+        assert json.loads(run.stdout)["samples"] > 0
+
+
+def test_the_collector_is_frozen_at_exit_once_however_often_palpate_runs(tmp_path, monkeypatch):
+    import atexit
+    import gc
+
+    at_exit = []
+    monkeypatch.setattr(atexit, "register", at_exit.append)
+    monkeypatch.setattr(atexit, "unregister", lambda f: at_exit.remove(f) if f in at_exit else 0)
+    monkeypatch.chdir(tmp_path)
+    argv = ["palpate", "--arm", "mocap", "--grid", "2", "--hold", "0.1s", "--rerun", "off",
+            "--no-plot", "--out", "p.csv"]  # fmt: skip
+    for _ in range(2):
+        assert main(argv) == 0
+    # once, after what the run's imports registered (colorama's...): it runs first at exit
+    assert at_exit.count(gc.freeze) == 1 and at_exit[-1] is gc.freeze
+    assert gc.get_freeze_count() == 0  # not before the exit
 
 
 # ----------------------------------------------------------------- the package

@@ -127,6 +127,84 @@ def test_a_dry_run_lists_the_runs_and_creates_nothing(tmp_path):
     assert not any(r["finished"] for r in report["runs"])
 
 
+# four palpations: one ok, one forced beyond the measured depth (a warning), one refused
+# by check() (unforced, too deep), one refused when its job is built (no reference area)
+JOBS = """
+command = "palpate"
+outputs = ["csv", "plot", "rerun"]
+[options]
+arm = "mocap"
+grid = 2
+hold = "0.1s"
+[[case]]
+tissue = "beef-liver-nonlinear-specific"
+[[case]]
+depth = "4.5mm"
+force = true
+[[case]]
+depth = "4.5mm"
+[[case]]
+tissue = "phase2-2"
+"""
+
+
+def test_a_palpation_run_is_its_job_and_gives_the_rows_and_files_the_command_gave(
+    tmp_path, monkeypatch
+):
+    """A palpate run builds, checks and runs its job in the worker process, no command
+    line run (``tissuesim.cli.main`` fails here if called), and keeps what running the
+    command gave: status, error line, summary outputs, CSV, stderr, every file."""
+    from tissuesim import cli
+    from tissuesim.sweep import cli_task, load
+
+    path = tmp_path / "spec.toml"
+    path.write_text(JOBS)
+    tasks = load(path).tasks
+
+    def runs(name: str) -> list[tuple[RunResult, dict]]:
+        out = []
+        for t in tasks:
+            folder = tmp_path / name / t.id
+            folder.mkdir(parents=True)
+            result = cli_task.run(t, folder)
+            files = {p.name: p.read_bytes() for p in folder.iterdir()}
+            if "summary.json" in files:  # it names the outputs in the run's folder
+                files["summary.json"] = files["summary.json"].replace(f"{folder}/".encode(), b"")
+            out.append((result, files))
+        return out
+
+    def untimed(result: RunResult) -> dict:
+        drop = set(table.machine_columns(f"out.{k}" for k in result.outputs))
+        return {k: v for k, v in result.outputs.items() if f"out.{k}" not in drop}
+
+    def not_called(argv=None):
+        raise AssertionError(f"tissuesim.cli.main({argv}) ran: the run is not its job")
+
+    with monkeypatch.context() as m:
+        m.setattr(cli, "main", not_called)
+        jobs = runs("job")
+    monkeypatch.setattr(cli_task, "JOBS", {})  # the command line, as every command once ran
+    commands = runs("command")
+    assert [r.status for r, _ in jobs] == ["ok", "ok", "failed", "failed"]
+    assert "use --force" in jobs[2][0].error and "no reference area" in jobs[3][0].error
+    for (job, files), (command, twin) in zip(jobs, commands, strict=True):
+        assert (job.status, job.error, untimed(job)) == (command.status, command.error,
+                                                        untimed(command))  # fmt: skip
+        assert sorted(files) == sorted(twin)
+        for name in ("palpate.csv", "stderr.txt"):
+            assert files.get(name) == twin.get(name), name
+        if job.status == "ok":
+            assert files["palpate.png"][:8] == b"\x89PNG\r\n\x1a\n" and files["palpate.rrd"]
+            summary = json.loads(files["summary.json"])
+            assert summary == {**json.loads(twin["summary.json"]),
+                               **{k: summary[k] for k in TIMED}}  # fmt: skip
+    assert b"warning: depth 4.5 mm is beyond" in jobs[1][1]["stderr.txt"]
+
+
+TIMED = ("wall_time_s", "us_per_step", "real_time_factor")
+"""The palpation summary's timings of the machine."""
+
+
 def test_a_killed_sweep_restarted_runs_only_the_missing_rows(tmp_path):
     spec = tmp_path / "spec.toml"
     spec.write_text(SLOW)

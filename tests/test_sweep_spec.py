@@ -108,6 +108,14 @@ def test_adding_a_value_to_an_axis_keeps_the_existing_runs(tmp_path):
     assert all(ids[t.id] == t.seed for t in small.tasks)  # found again: resumed, not rerun
 
 
+def test_a_palpate_run_keeps_the_id_it_had_before_it_ran_as_its_job(tmp_path):
+    """A folder swept when palpate ran as a command line resumes: the runner, hence the
+    run's id and seed, are those of then (the values of that version)."""
+    (t,) = spec(tmp_path, 'command = "palpate"\nseed = 1\n[options]\ngrid = 2\n').tasks
+    assert (t.runner, t.id, t.seed) == ("tissuesim.sweep.cli_task:run", "0e000b9a169a5de8",
+                                        1855558160)  # fmt: skip
+
+
 # ----------------------------------------------------------- command lines
 def test_options_become_the_command_line_the_user_would_type(tmp_path):
     s = spec(tmp_path, """

@@ -12,10 +12,21 @@ import numpy as np
 from tissuesim.io import atomic_path
 
 
-def _figure(**kw):
+def _figure(layout="constrained", **kw):
     from matplotlib.figure import Figure
 
-    return Figure(layout="constrained", **kw)
+    return Figure(layout=layout, **kw)
+
+
+def _lay_out_once(fig) -> None:
+    """Constrained layout, once, for a figure made without a layout engine: ``savefig``
+    draws a figure that has one twice, laying it out each time and placing every "best"
+    legend against every sample again (the main job's figure: 0.21 s -> 0.15 s)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    FigureCanvasAgg(fig)  # the renderer the layout measures text with
+    ConstrainedLayoutEngine().execute(fig)
 
 
 def _save(fig, path: str | Path) -> None:
@@ -39,7 +50,7 @@ def plot_force_curves(
     Args:
         t: times [s]; x: depths [m]; curves: label -> forces [N].
     """
-    fig = _figure(figsize=(10, 4))
+    fig = _figure(layout=None, figsize=(10, 4))  # laid out once, below
     ax_t, ax_x = fig.subplots(1, 2)
     for label, f in curves.items():
         ax_t.plot(t, f, label=label)
@@ -51,9 +62,10 @@ def plot_force_curves(
     for ax in (ax_t, ax_x):
         ax.grid(True, alpha=0.3)
         if len(curves) > 1:
-            ax.legend()
+            ax.legend().set_in_layout(False)  # inside the axes: it moves no margin
     if title:
         fig.suptitle(title)
+    _lay_out_once(fig)
     _save(fig, path)
 
 

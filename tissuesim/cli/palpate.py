@@ -1,10 +1,16 @@
 """``tissuesim palpate``: the PSM presses an indenter into the distributed tissue (the main job).
 
 The options are parsed here (units converted to SI); the rules are the job's
-(:class:`tissuesim.jobs.palpate.PalpationJob`).
+(:class:`tissuesim.jobs.palpate.PalpationJob`). :func:`prepare` (build and check) and
+:func:`execute` (run and write) are the command without its printing: a sweep's
+palpation runs them too (:mod:`tissuesim.sweep.cli_task`).
 """
 
-from dataclasses import replace
+import atexit
+import gc
+import os
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from tissuesim import rerun_log
 from tissuesim.arm import CHOICES as ARM_CHOICES
@@ -16,6 +22,9 @@ from tissuesim.jobs.tissue import DEFAULT_TISSUE
 from tissuesim.tissue import CONTACT_MODES, DEFAULT_CONTACT
 from tissuesim.tissue.grid import COUPLINGS, TISSUE_POISSON
 from tissuesim.units import parse_quantity
+
+if TYPE_CHECKING:
+    from tissuesim.jobs.palpate import PalpationJob
 
 DEFAULT_GRID = 32
 
@@ -170,9 +179,20 @@ def job(args, frames_every: int = 0):
     )
 
 
-def run(args) -> int:
-    from tissuesim import session
+@dataclass(frozen=True)
+class Prepared:
+    """A palpation ready to run: the checked job, its checked outputs and the warnings
+    of its run (what :func:`prepare` refused did not get here)."""
 
+    job: "PalpationJob"
+    outputs: common.Outputs
+    warnings: list[str]
+    force: bool
+
+
+def prepare(args) -> Prepared:
+    """The job the options describe, checked with its outputs before any work:
+    every refusal is raised here (one :class:`~tissuesim.errors.TissueSimError`)."""
     built = job(args)
     outs = common.outputs(args, inputs=built.inputs)
     recording = outs.rerun.mode != "off"
@@ -182,17 +202,23 @@ def run(args) -> int:
         raise OptionError(f"--rerun-every must be >= 1, got {args.rerun_every}")
     every = args.rerun_every or max(1, round(1.0 / (built.timestep * rerun_log.FRAMES_PER_SECOND)))
     built = replace(built, frames_every=every if recording else 0)
-    warnings = built.check(args.force)
+    return Prepared(built, outs, built.check(args.force), args.force)
+
+
+def execute(prepared: Prepared, progress=None, warn=common.warn) -> dict:
+    """Run a palpation from :func:`prepare` inside its output transaction and write its
+    outputs (CSV, plot, recording); its summary (what ``--json`` prints). ``warn``
+    takes each warning line (default: stderr); ``progress`` as
+    :meth:`tissuesim.session.Session.run`."""
+    built, outs = prepared.job, prepared.outputs
     with outs.session() as tx:
-        for line in warnings:
-            common.warn(line)
+        for line in prepared.warnings:
+            warn(line)
         with rerun_log.Recorder(outs.rerun, "palpate", built.metadata(), tx) as log:
-            result = built.run(
-                session.terminal_progress("palpate"), common.streamer(log), force=args.force
-            )
+            result = built.run(progress, common.streamer(log), force=prepared.force)
             rec = result.recording
             for line in result.warnings:
-                common.warn(f"warning: {line}")
+                warn(f"warning: {line}")
             log.palpation(rec)
             log.force_depth(rec)
             log.blueprint()
@@ -200,6 +226,7 @@ def run(args) -> int:
         if outs.plot is not None:
             from tissuesim.plotting import plot_force_curves
 
+            g, ind = built.grid, built.indenter
             plot_force_curves(
                 tx.reserve(outs.plot),
                 rec.t,
@@ -209,26 +236,41 @@ def run(args) -> int:
                     "contact": rec["contact_force_N"],
                     "arm F/T": rec["arm_force_N"],
                 },
-                title=f"{built.tissue.name}: {args.arm}, {args.indenter}, "
-                f"{args.grid}x{args.grid} nodes",
+                title=f"{built.tissue.name}: {built.arm}, {ind.kind}, {g.nx}x{g.ny} nodes",
             )
-    summary = result.summary(
+    return result.summary(
         {
             "csv": str(outs.csv),
             "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
             "plot": None if outs.plot is None else str(outs.plot),
         }
     )
+
+
+def run(args) -> int:
+    # palpate renders nothing through MuJoCo: without this, importing mujoco sets up its
+    # OpenGL context, whose glfw starts a Python subprocess to read its version (0.2 s)
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    from tissuesim import session
+
+    prepared = prepare(args)
+    summary = execute(prepared, session.terminal_progress("palpate"))
     if args.json:
         print(dumps_json(summary))
     else:
+        outs, name = prepared.outputs, prepared.job.tissue.name
         tail = f" -> {outs.csv}" + (f", {outs.plot}" if outs.plot else "")
         tail += f", {outs.rerun.path}" if outs.rerun.path else ""
         rtf = summary["real_time_factor"]
         print(
-            f"{built.tissue.name} ({args.arm}, {args.indenter}, {args.grid}x{args.grid}): peak "
+            f"{name} ({args.arm}, {args.indenter}, {args.grid}x{args.grid}): peak "
             f"{summary['peak_force_N']:.4g} N, final {summary['final_force_N']:.4g} N"
             + (f", {rtf:.2g}x real time" if rtf else "")
             + tail
         )
+    # the run is over: at exit, the interpreter's collections would walk every object the
+    # imports made (numba, matplotlib, rerun...) again and again (0.5 to 1 s of CPU here);
+    # frozen, they are freed as they are released (every output is closed by now)
+    atexit.unregister(gc.freeze)  # once, however often main() runs in this process
+    atexit.register(gc.freeze)
     return 0

@@ -3,7 +3,7 @@
 - :mod:`~tissuesim.sweep.spec` reads a TOML spec into tasks (with
   :mod:`~tissuesim.sweep.design`: grid, cases, seeded random draws);
 - :mod:`~tissuesim.sweep.task`: a run's inputs, stable id and seed;
-  :mod:`~tissuesim.sweep.cli_task` runs a tissuesim command as a task,
+  :mod:`~tissuesim.sweep.cli_task` runs a tissuesim command (palpate: its job) as a task,
   :mod:`tissuesim.population` a fit of measured specimens;
 - :mod:`~tissuesim.sweep.worker` runs a task in a worker process, sent there by
   :mod:`~tissuesim.sweep.local` (a process pool) or :mod:`~tissuesim.sweep.ray_engine`;

@@ -3,11 +3,16 @@
 The command line is built from the spec's options by reading the command's own parser,
 so a new command (``scan``, ``teleop``...) is swept without any change here: every
 option it declares can be set or swept, and the sweep decides only where the outputs go.
-The run calls :func:`tissuesim.cli.main` in the worker process and reads its JSON summary.
+
+In the worker, a command of :data:`JOBS` runs as its job: the options are parsed by the
+command's parser, the job is built and checked (every refusal before any work), run, and
+its summary is taken as it is, with no command run and no output read back. Any other
+command runs as :func:`tissuesim.cli.main` and its JSON summary is read from stdout.
 """
 
 import argparse
 import contextlib
+import importlib
 import io
 import json
 import os
@@ -24,6 +29,14 @@ OWNED = ("out", "plot", "no-plot", "rerun", "json")
 
 KEEP = ("csv", "plot", "rerun")
 """Outputs a spec may keep (``outputs = [...]``); the JSON summary is always kept."""
+
+JOBS = {"palpate": "tissuesim.cli.palpate"}
+"""Commands whose runs are jobs, by the module that turns their options into one: its
+``prepare(args)`` builds the job and its outputs and checks them (refusals raise, the
+warnings are returned), ``execute(prepared, warn=...)`` runs it inside its output
+transaction, writes its outputs and returns its summary. ``scan`` and ``control`` have
+jobs too (:mod:`tissuesim.jobs`), but their commands do not split that way yet;
+``simulate``, ``fit``, ``teleop`` and ``tissues`` have none: these run as commands."""
 
 FOLDER = "{folder}"
 """Placeholder of the run's folder in the output options, filled in by the worker."""
@@ -212,31 +225,65 @@ class Command:
 
 
 def run(task: Task, folder: Path) -> RunResult:
-    """Run the command of ``task`` with its outputs in ``folder`` (worker side)."""
-    from tissuesim.cli import main
-
+    """Run the command of ``task`` with its outputs in ``folder`` (worker side): as its job
+    when it has one (:data:`JOBS`), else as the command line."""
     argv = [*task.payload["argv"], *(a.replace(FOLDER, str(folder)) for a in task.payload["out"])]
-    out, err = io.StringIO(), io.StringIO()
     here = os.getcwd()
     try:
         os.chdir(task.cwd)  # relative input paths are relative to the spec's folder
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            code = main(argv)
+        status, text, err = (_job if argv[0] in JOBS else _command)(argv)
     finally:
         os.chdir(here)
-    if err.getvalue():
-        (folder / "stderr.txt").write_text(err.getvalue())
-    if code in (130, 143):  # a signal stopped it: not a result
-        return RunResult("interrupted")
-    if code != 0:
-        lines = err.getvalue().strip().splitlines() or [f"exit code {code}"]
-        return RunResult("failed", lines[-1].split(": error: ", 1)[-1])
-    try:
-        summary = json.loads(out.getvalue())
+    if err:
+        (folder / "stderr.txt").write_text(err)
+    if status != "ok":
+        return RunResult(status, text)
+    try:  # the row is read from the summary file's text: both paths give the same values
+        summary = json.loads(text)
     except json.JSONDecodeError:
         return RunResult("failed", "the command printed no JSON summary")
-    (folder / "summary.json").write_text(out.getvalue())
+    (folder / "summary.json").write_text(text)
     return RunResult("ok", outputs=flatten(_relative(summary, f"{folder}{os.sep}")))
+
+
+def _job(argv: list[str]) -> tuple[str, str | None, str]:
+    """Build, check and run the job of ``argv`` in this process: (status, the summary's
+    JSON text as ``--json`` prints it or a failed run's error line, stderr's text)."""
+    from tissuesim import io as tio
+    from tissuesim.cli import _signals_stop_the_run, build_parser
+
+    err: list[str] = []
+    command = importlib.import_module(JOBS[argv[0]])
+    args = build_parser(argv[0]).parse_args(argv)  # parsed in the driver too (Command.check)
+    try:
+        with _signals_stop_the_run():  # SIGTERM discards the run's outputs, as a command's
+            prepared = command.prepare(args)  # every refusal before any work
+            summary = command.execute(prepared, warn=lambda line: err.append(f"{line}\n"))
+    except TissueSimError as exc:
+        err.append(f"tissuesim {argv[0]}: error: {exc}\n")
+        return "failed", str(exc), "".join(err)
+    except (KeyboardInterrupt, tio.Interrupted):  # a signal stopped it: not a result
+        return "interrupted", None, "".join(err)
+    finally:
+        tio.remove_temporaries()
+        tio.clear_stop()
+    return "ok", tio.dumps_json(summary) + "\n", "".join(err)
+
+
+def _command(argv: list[str]) -> tuple[str, str | None, str]:
+    """Run ``tissuesim ARGV`` in this process: (status, its stdout or a failed run's
+    error line, its stderr)."""
+    from tissuesim.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    if code in (130, 143):  # a signal stopped it: not a result
+        return "interrupted", None, err.getvalue()
+    if code != 0:
+        lines = err.getvalue().strip().splitlines() or [f"exit code {code}"]
+        return "failed", lines[-1].split(": error: ", 1)[-1], err.getvalue()
+    return "ok", out.getvalue(), err.getvalue()
 
 
 def _relative(obj, prefix: str):
