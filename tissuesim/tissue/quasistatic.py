@@ -168,6 +168,7 @@ class QuasiStaticTissue(Tissue):
         self._fraction, self._depth = np.empty(n), np.empty(n)
         self._held = np.ones(n)  # the layer's covered fractions, held (_footprint_cells)
         self._pressed = np.zeros(n, dtype=np.bool_)  # each outline cell's, when found
+        self._over = np.zeros(n, dtype=np.bool_)  # whether the indenter was over its centre
         self._points = np.empty((2, n))  # each outline cell's pressed point nearest its centre
         self._pose = np.full(12, np.nan)  # the face's pose when the fractions were found
         self._near_held: tuple = ()  # and which other geoms were near the surface
@@ -232,36 +233,41 @@ class QuasiStaticTissue(Tissue):
         continuous in the indenter's lateral position. Returns how many such cells.
 
         With ``hold`` > 0 (the layer), the fractions change only by more than ``hold``
-        each, a cell covered less than that presses not at all, and while the outline's
-        cells stay the same and no point of the indenter has moved by ``hold / 4`` of a
-        cell since the fractions were found, they are kept (only the depths follow):
-        each change of a fraction costs the layer a contact solve, and an arm's jitter
-        would change them every step. A fraction is then within ``1.5 hold`` of the
-        covered area (where the indenter's side is steep; where it is shallow, its depth
-        at that cell is within the same motion of zero)."""
-        last = self._cells[: self._n_cells].copy()
-        count = _outline_cells(self.surface, self.grid.nx, self.grid.ny, self._cells)
-        self._n_cells = count
+        each, a cell covered less than that presses not at all, and while no point of the
+        indenter has moved by ``hold / 4`` of a cell since the fractions were found (nor
+        has any cell of the outline changed whether the indenter is over its centre, or
+        whether it presses it), they are kept and only the depths follow: each change of
+        a fraction costs the layer a contact solve, and an arm's jitter would change them
+        every step. A fraction is then within ``1.5 hold`` of the covered area (where the
+        indenter's side is steep; where it is shallow, its depth at that cell is within
+        the same motion of zero)."""
+        count = self._n_cells
         cells = self._cells[:count]
         near = tuple(g for g, _ in self._near)
-        same = near == self._near_held and np.array_equal(cells, last)
-        self._cover[last] = 1.0  # last step's cells back to whole
-        if not count:
-            return 0
-        fraction, depth = self._fraction[:count], self._depth[:count]
         shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
         shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
-        points = self._points[:, :count]
-        pressed = self._pressed[:count]
-        if (same and self._moved(d) < 0.25 * hold * self.grid.cell
-                and outline_depths(shapes, self.surface, cells, points, pressed, depth)):
+        fraction, depth = self._fraction[:count], self._depth[:count]
+        if (count and near == self._near_held and self._moved(d) < 0.25 * hold * self.grid.cell
+                and outline_depths(shapes, self.surface, cells, self._points[:, :count],
+                                   self._over[:count], self._pressed[:count], depth)):
+            # no cell of the outline changed sides, nor did the indenter move: its cells
+            # are the same ones (only a cell whose centre is that close could change sides)
             fraction[:] = self._held[cells]
         else:
+            last = cells.copy()
+            self._cover[last] = 1.0  # last step's cells back to whole
+            count = _outline_cells(self.surface, self.grid.nx, self.grid.ny, self._cells)
+            self._n_cells = count
+            if not count:
+                return 0
+            cells = self._cells[:count]
+            fraction, depth = self._fraction[:count], self._depth[:count]
             was = self._held[cells]
             self._held[last] = 1.0  # a cell off the outline is whole (or not reached)
+            np.isfinite(self.surface[cells], out=self._over[:count])
             outline_coverage(shapes, self._x, self._y, cells, self.grid.cell, fraction, depth,
-                             points)  # fmt: skip
-            np.greater(depth, 0.0, out=pressed)
+                             self._points[:, :count])  # fmt: skip
+            np.greater(depth, 0.0, out=self._pressed[:count])
             self.outline_updates += 1
             if hold > 0.0:
                 fraction[:] = np.where(np.abs(fraction - was) <= hold, was, fraction)

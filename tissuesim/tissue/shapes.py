@@ -29,10 +29,6 @@ from tissuesim.errors import SceneError
 
 POLYTOPE, SPHERE = 0, 1
 
-COVERAGE_BISECTIONS = 10
-"""Bisections of each end of a cell's pressed line (:func:`outline_coverage`): 1/1024 of a
-cell."""
-
 _GRID = (np.arange(7) - 3) / 6.0
 SAMPLES = np.array(
     sorted(((a, b) for a in _GRID for b in _GRID), key=lambda q: (q[0] ** 2 + q[1] ** 2, q))
@@ -163,7 +159,7 @@ def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarr
 
     The fraction is ``f_x f_y``: the pressed parts of the two lines through that point
     along x and y (a convex indenter, or coaxial ones, presses one interval of a line;
-    its ends bisected to 1/1024 of a cell). That is exact for an outline along the grid,
+    its ends found exactly, :func:`_pressed_interval`). That is exact for an outline along the grid,
     corners included, and continuous in the indenter's position for any outline.
     """
     points = np.empty((2, cells.shape[0])) if points is None else points
@@ -171,12 +167,14 @@ def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarr
 
 
 def outline_depths(shapes: list, surface: np.ndarray, cells: np.ndarray, points: np.ndarray,
-                   pressed: np.ndarray, depth: np.ndarray) -> bool:  # fmt: skip
+                   over: np.ndarray, pressed: np.ndarray, depth: np.ndarray) -> bool:  # fmt: skip
     """The indenter's depth [m] at the outline's cells ``cells`` into ``depth``: over the
     cell's centre (``surface``, where finite) or at the pressed point nearest it that
     :func:`outline_coverage` found (``points``); ``shapes`` as for that function. Returns
-    whether each cell is still pressed (depth > 0) where it was, as ``pressed`` says."""
-    return _outline_depths(*_pack(shapes), surface, cells, points, pressed, depth)
+    whether each cell still has the indenter over its centre (finite ``surface``) where
+    ``over`` says it had, and is still pressed (depth > 0) where ``pressed`` says it was.
+    """
+    return _outline_depths(*_pack(shapes), surface, cells, points, over, pressed, depth)
 
 
 def _pack(shapes: list) -> tuple:
@@ -209,14 +207,16 @@ def _world_planes(planes, ends, pos, mats, out):
 
 
 @njit(cache=True)
-def _outline_depths(kinds, radii, planes, ends, pos, surface, cells, points, pressed, depth):
+def _outline_depths(kinds, radii, planes, ends, pos, surface, cells, points, over, pressed,
+                    depth):  # fmt: skip
     same = True
     for m in range(cells.shape[0]):
         d = surface[cells[m]]
-        if not math.isfinite(d):
+        here = math.isfinite(d)
+        if not here:
             d = _depth_at(kinds, radii, planes, ends, pos, points[0, m], points[1, m])
         depth[m] = d
-        same = same and (d > 0.0) == pressed[m]
+        same = same and here == over[m] and (d > 0.0) == pressed[m]
     return same
 
 
@@ -250,18 +250,62 @@ def _depth_at(kinds, radii, planes, ends, pos, px, py):
 
 
 @njit(cache=True)
-def _end(kinds, radii, planes, ends, pos, px, py, dx, dy, inner, outer):
-    """The pressed interval's end on the line (px, py) + t (dx, dy) between ``inner``
-    (pressed) and ``outer`` (the cell's side) [m]: ``outer`` if pressed, else bisected."""
-    if _depth_at(kinds, radii, planes, ends, pos, px + outer * dx, py + outer * dy) > 0:
-        return outer
-    for _ in range(COVERAGE_BISECTIONS):
-        mid = 0.5 * (inner + outer)
-        if _depth_at(kinds, radii, planes, ends, pos, px + mid * dx, py + mid * dy) > 0:
-            inner = mid
-        else:
-            outer = mid
-    return 0.5 * (inner + outer)
+def _clip(c0, c1, lo, hi):
+    """``[lo, hi]`` cut to where ``c0 + c1 t >= 0`` (an empty one has ``lo > hi``)."""
+    if abs(c1) < 1e-300:
+        return (lo, hi) if c0 >= 0.0 else (math.inf, -math.inf)
+    t = -c0 / c1
+    return (max(lo, t), hi) if c1 > 0.0 else (lo, min(hi, t))
+
+
+@njit(cache=True)
+def _pressed_on_line(kinds, radii, planes, ends, pos, g, px, py, dx, dy):
+    """Where geom ``g`` presses (is below z = 0 over) the line (px, py) + t (dx, dy) [m],
+    ``|(dx, dy)| = 1``: the interval ``(lo, hi)`` of t [m] (``lo > hi``: nowhere), exactly
+    (:func:`_depth_at`'s conditions are each linear in t for a polytope, a circle for a
+    sphere)."""
+    lo, hi = -math.inf, math.inf
+    c = pos[g]
+    if kinds[g] == SPHERE:  # pressed where rho^2 < r^2 - max(c_z, 0)^2
+        r2 = radii[g] ** 2 - max(c[2], 0.0) ** 2
+        ex, ey = px - c[0], py - c[1]
+        b = ex * dx + ey * dy
+        disc = b * b - (ex * ex + ey * ey - r2)
+        if r2 <= 0.0 or disc <= 0.0:
+            return math.inf, -math.inf
+        root = math.sqrt(disc)
+        return -b - root, -b + root
+    for k in range(ends[g], ends[g + 1]):  # rest(t) = a + b t for each half-space
+        nx, ny, nz, off = planes[k, 0], planes[k, 1], planes[k, 2], planes[k, 3]
+        a, b = off - nx * px - ny * py, -(nx * dx + ny * dy)
+        if abs(nz) <= 1e-12:  # a vertical face: inside it
+            lo, hi = _clip(a, b, lo, hi)
+        elif nz < 0.0:  # a lower bound on the height: below z = 0 (rest > 0), and not
+            lo, hi = _clip(a, b, lo, hi)  # above any upper bound
+            for m in range(ends[g], ends[g + 1]):
+                mz = planes[m, 2]
+                if mz > 1e-12:  # rest_k / nz <= rest_m / mz
+                    am = planes[m, 3] - planes[m, 0] * px - planes[m, 1] * py
+                    bm = -(planes[m, 0] * dx + planes[m, 1] * dy)
+                    lo, hi = _clip(am / mz - a / nz, bm / mz - b / nz, lo, hi)
+    return lo, hi
+
+
+@njit(cache=True)
+def _pressed_interval(kinds, radii, planes, ends, pos, px, py, dx, dy):
+    """The pressed interval of the line through the pressed point (px, py) (t = 0) along
+    (dx, dy), all geoms together: the union of their intervals that chain to t = 0 (the
+    face and its coaxial stem)."""
+    lo, hi = 0.0, 0.0
+    for _ in range(kinds.shape[0]):  # each pass may join one more geom's interval
+        grown = False
+        for g in range(kinds.shape[0]):
+            a, b = _pressed_on_line(kinds, radii, planes, ends, pos, g, px, py, dx, dy)
+            if a <= hi and b >= lo and (a < lo or b > hi):
+                lo, hi, grown = min(lo, a), max(hi, b), True
+        if not grown:
+            break
+    return lo, hi
 
 
 @njit(cache=True)
@@ -287,9 +331,9 @@ def _coverage(kinds, radii, planes, ends, pos, x, y, cells, cell, fraction, dept
             continue
         # the pressed parts of the lines through it, within the cell (offsets in [m])
         args = (kinds, radii, planes, ends, pos, ax, ay)
-        right = _end(*args, 1.0, 0.0, 0.0, x[i] + half - ax)
-        left = _end(*args, 1.0, 0.0, 0.0, x[i] - half - ax)
-        up = _end(*args, 0.0, 1.0, 0.0, y[i] + half - ay)
-        down = _end(*args, 0.0, 1.0, 0.0, y[i] - half - ay)
+        lo, hi = _pressed_interval(*args, 1.0, 0.0)
+        right, left = min(hi, x[i] + half - ax), max(lo, x[i] - half - ax)
+        lo, hi = _pressed_interval(*args, 0.0, 1.0)
+        up, down = min(hi, y[i] + half - ay), max(lo, y[i] - half - ay)
         fraction[m] = ((right - left) / cell) * ((up - down) / cell)
         depth[m] = d
