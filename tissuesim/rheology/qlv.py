@@ -175,3 +175,28 @@ class QuasiLinearViscoelastic(ModelParams):
         if not np.all(np.isfinite(f)):
             raise ModelValidityError("QLV force is not finite (the exponential overflows)")
         return f
+
+
+class PronyQLV(ModelParams):
+    """A QLV whose reduced relaxation is given in closed form and run as Prony terms: a
+    subclass gives :meth:`prony`, the :class:`QuasiLinearViscoelastic` it stands for;
+    simulating is that model's."""
+
+    def prony(self) -> QuasiLinearViscoelastic:
+        raise NotImplementedError
+
+    def network(self) -> Network:
+        return self.prony().network()  # raises: QLV does not map onto the network
+
+    @property
+    def is_linear(self) -> bool:
+        return False
+
+    @staticmethod
+    def simulate_batch(params: list["PronyQLV"], t: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Forces [N] ``(T, P)``, as :meth:`QuasiLinearViscoelastic.simulate_batch`."""
+        return QuasiLinearViscoelastic.simulate_batch([p.prony() for p in params], t, x)
+
+    def simulate(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Force [N] ``(T,)`` under depths ``x`` [m] at times ``t`` [s], from rest."""
+        return self.prony().simulate(t, x)

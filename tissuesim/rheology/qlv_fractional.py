@@ -51,9 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tissuesim.errors import ParameterError
-from tissuesim.rheology.base import ModelParams
-from tissuesim.rheology.network import Network
-from tissuesim.rheology.qlv import QuasiLinearViscoelastic
+from tissuesim.rheology.qlv import PronyQLV, QuasiLinearViscoelastic
 
 TAU_RANGE = (1e-3, 1e5)
 """Relaxation times [s] of the first and last Prony term: the 1 ms step to well beyond
@@ -79,7 +77,7 @@ def cole_cole_cumulative(alpha: float, v: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class FractionalQLV(ModelParams):
+class FractionalQLV(PronyQLV):
     """Attributes:
     A: force scale of the elastic response [N], > 0.
     B: its exponent [1/m], > 0.
@@ -128,19 +126,3 @@ class FractionalQLV(ModelParams):
     def prony(self) -> QuasiLinearViscoelastic:
         g, tau = self.prony_terms()
         return QuasiLinearViscoelastic(A=self.A, B=self.B, g=tuple(g), tau=tuple(tau))
-
-    def network(self) -> Network:
-        return self.prony().network()  # raises: QLV does not map onto the network
-
-    @property
-    def is_linear(self) -> bool:
-        return False
-
-    @staticmethod
-    def simulate_batch(params: list["FractionalQLV"], t: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Forces [N] ``(T, P)``, as :meth:`QuasiLinearViscoelastic.simulate_batch`."""
-        return QuasiLinearViscoelastic.simulate_batch([p.prony() for p in params], t, x)
-
-    def simulate(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Force [N] ``(T,)`` under depths ``x`` [m] at times ``t`` [s], from rest."""
-        return self.prony().simulate(t, x)

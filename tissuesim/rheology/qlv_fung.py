@@ -32,16 +32,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from tissuesim.errors import ParameterError
-from tissuesim.rheology.base import ModelParams
-from tissuesim.rheology.network import Network
-from tissuesim.rheology.qlv import QuasiLinearViscoelastic
+from tissuesim.rheology.qlv import PronyQLV, QuasiLinearViscoelastic
 
 TERMS = 16
 """Prony terms of the midpoint rule (error above)."""
 
 
 @dataclass(frozen=True)
-class FungQLV(ModelParams):
+class FungQLV(PronyQLV):
     """Attributes:
     A: force scale of the elastic response [N], > 0.
     B: its exponent [1/m], > 0.
@@ -89,19 +87,3 @@ class FungQLV(ModelParams):
         g = self.C * step / (1 + self.C * span)
         tau = self.tau1 * np.exp(step * (np.arange(TERMS) + 0.5))
         return QuasiLinearViscoelastic(A=self.A, B=self.B, g=(g,) * TERMS, tau=tuple(tau))
-
-    def network(self) -> Network:
-        return self.prony().network()  # raises: QLV does not map onto the network
-
-    @property
-    def is_linear(self) -> bool:
-        return False
-
-    @staticmethod
-    def simulate_batch(params: list["FungQLV"], t: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Forces [N] ``(T, P)``, as :meth:`QuasiLinearViscoelastic.simulate_batch`."""
-        return QuasiLinearViscoelastic.simulate_batch([p.prony() for p in params], t, x)
-
-    def simulate(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Force [N] ``(T,)`` under depths ``x`` [m] at times ``t`` [s], from rest."""
-        return self.prony().simulate(t, x)
