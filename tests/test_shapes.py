@@ -2,7 +2,8 @@
 
 The exact pressed interval of a line (``shapes._pressed_interval``, used by the sub-cell
 coverage of the outline's cells) against bisection of the point depth
-(``shapes._depth_at``) for tilted boxes, spheres and a box with its stem."""
+(``shapes._depth_at``) for tilted boxes, spheres, a box with its stem, and a box with a
+sphere beside it listed first (its interval joins the box's only on a second pass)."""
 
 import mujoco
 import numpy as np
@@ -15,6 +16,7 @@ XML = """<mujoco><worldbody><body name="b">
   <geom name="box" type="box" size="0.003 0.002 0.0015"/>
   <geom name="ball" type="sphere" size="0.0025"/>
   <geom name="stem" type="cylinder" size="0.001 0.004"/>
+  <geom name="side" type="sphere" size="0.002"/>
 </body></worldbody></mujoco>"""
 
 
@@ -32,7 +34,10 @@ def _bisected_end(args, px, py, dx, dy, outer):
     return 0.5 * (inner + outer)
 
 
-@pytest.mark.parametrize("geoms", [("box",), ("ball",), ("box", "stem")])
+OFFSET = {"stem": (0.0, 0.0, 0.0035), "side": (0.003, 0.0, 0.0)}  # [m] in the body's frame
+
+
+@pytest.mark.parametrize("geoms", [("box",), ("ball",), ("box", "stem"), ("side", "box")])
 def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
     model = mujoco.MjModel.from_xml_string(XML)
     rng = np.random.default_rng(3)
@@ -43,7 +48,7 @@ def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
         found = []
         for name in geoms:
             g = model.geom(name).id
-            pos = centre + R @ np.array([0.0, 0.0, 0.0035 if name == "stem" else 0.0])
+            pos = centre + R @ np.array(OFFSET.get(name, (0.0, 0.0, 0.0)))
             found.append((shapes.shape_of(model, g), pos, R.ravel()))
         args = shapes._pack(found)
         px, py = rng.uniform(-0.003, 0.003, 2)
@@ -58,4 +63,4 @@ def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
             assert max(lo, -reach) == pytest.approx(_bisected_end(args, px, py, dx, dy, -reach),
                                                     abs=1e-12)  # fmt: skip
             checked += 1
-    assert checked > 100  # lines through a pressed point: achieved 232, 198, 232
+    assert checked > 100  # lines through a pressed point: achieved 232, 198, 232, 266
