@@ -63,4 +63,4 @@ def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
             assert max(lo, -reach) == pytest.approx(_bisected_end(args, px, py, dx, dy, -reach),
                                                     abs=1e-12)  # fmt: skip
             checked += 1
-    assert checked > 100  # lines through a pressed point: achieved 232, 198, 232, 266
+    assert checked > 100  # lines through a pressed point: achieved 232, 198, 232, 236
