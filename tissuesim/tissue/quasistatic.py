@@ -243,6 +243,10 @@ class QuasiStaticTissue(Tissue):
         the same motion of zero)."""
         count = self._n_cells
         cells = self._cells[:count]
+        if not _any_pressed(self.surface):  # above the surface: no cell is pressed at all
+            self._cover[cells] = self._held[cells] = 1.0
+            self._n_cells = 0
+            return 0
         near = tuple(g for g, _ in self._near)
         shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
         shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
@@ -417,6 +421,15 @@ def _lowest_offset(model: mujoco.MjModel, g: int):
         return lambda mat: half * abs(mat[8]) + r * math.sqrt(max(0.0, 1.0 - mat[8] ** 2))
     rbound = float(model.geom_rbound[g])
     return lambda mat: rbound
+
+
+@njit(cache=True)
+def _any_pressed(surface):
+    """Whether the indenter is below the undeformed surface over some node."""
+    for i in range(surface.shape[0]):
+        if surface[i] > 0.0:
+            return True
+    return False
 
 
 @njit(cache=True)

@@ -309,15 +309,42 @@ def _pressed_interval(kinds, radii, planes, ends, pos, px, py, dx, dy):
 
 
 @njit(cache=True)
+def _nearest_on_centre_lines(kinds, radii, planes, ends, pos, cx, cy, half):
+    """The point of the lines through (cx, cy) along x and y, within ``half`` [m] of it,
+    nearest to it that a geom presses, and True; (cx, cy) and False if none does."""
+    best, bx, by = math.inf, cx, cy
+    for dx, dy in ((1.0, 0.0), (0.0, 1.0)):
+        for g in range(kinds.shape[0]):
+            lo, hi = _pressed_on_line(kinds, radii, planes, ends, pos, g, cx, cy, dx, dy)
+            lo, hi = max(lo, -half), min(hi, half)
+            if lo <= hi + 1e-9 * half:  # touching the cell's side counts (rounding aside)
+                # the nearest end, set in by up to 1/32 of the cell: a point on the
+                # outline itself would change sides under the arm's jitter
+                inset = max(min(0.5 * (hi - lo), half / 16), 0.0)
+                t = 0.0 if lo <= 0.0 <= hi else (lo + inset if lo > 0.0 else hi - inset)
+                if abs(t) < best:
+                    best, bx, by = abs(t), cx + t * dx, cy + t * dy
+    return bx, by, best < math.inf
+
+
+@njit(cache=True)
 def _coverage(kinds, radii, planes, ends, pos, x, y, cells, cell, fraction, depth, points):
     half = 0.5 * cell
     for m in range(cells.shape[0]):
         i = cells[m]
-        # the pressed point nearest the centre: the centre, or the nearest of 7 x 7 samples
-        # from side to side (a sliver along a side is seen on it)
+        # the pressed point nearest the centre: the centre; else the nearest on the cell's
+        # two centre lines (in closed form); else the nearest of 7 x 7 samples from side
+        # to side (a corner: a sliver along a side is seen on it)
         ax, ay = x[i], y[i]
         d = _depth_at(kinds, radii, planes, ends, pos, ax, ay)
+        search = False
         if not d > 0.0:
+            bx, by, on = _nearest_on_centre_lines(kinds, radii, planes, ends, pos, ax, ay, half)
+            d = _depth_at(kinds, radii, planes, ends, pos, bx, by)
+            if d > 0.0:
+                ax, ay = bx, by
+            search = not on  # a line touched only at the cell's side: nothing pressed
+        if search:
             for k in range(SAMPLES.shape[0]):  # nearest first: the first pressed is it
                 sx = x[i] + SAMPLES[k, 0] * cell
                 sy = y[i] + SAMPLES[k, 1] * cell
