@@ -366,7 +366,10 @@ class QuasiStaticTissue(Tissue):
         self.max_strain = float(e.x0.max()) / self.layer.height
         self.edge_contact = self.edge_contact or bool(active[self._edge].any())
         # dF/dd of a flat indenter: each pressed node's tangent times its response
-        np.multiply(e.se[4] * f, self.layer.unit_response(active), out=self._k)
+        # (an overflowing element's tangent is not finite: that step fails loudly as the
+        # force's check reports it, so its stiffness need not warn on the way)
+        with np.errstate(invalid="ignore", over="ignore"):
+            np.multiply(e.se[4] * f, self.layer.unit_response(active), out=self._k)
         return pressing, self._k
 
     def notes(self) -> list[str]:
