@@ -251,9 +251,20 @@ class QuasiStaticTissue(Tissue):
         shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
         shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
         fraction, depth = self._fraction[:count], self._depth[:count]
-        if (count and near == self._near_held and self._moved(d) < 0.25 * hold * self.grid.cell
-                and outline_depths(shapes, self.surface, cells, self._points[:, :count],
-                                   self._over[:count], self._pressed[:count], depth)):
+        if (
+            count
+            and near == self._near_held
+            and self._moved(d) < 0.25 * hold * self.grid.cell
+            and outline_depths(
+                shapes,
+                self.surface,
+                cells,
+                self._points[:, :count],
+                self._over[:count],
+                self._pressed[:count],
+                depth,
+            )
+        ):
             # no cell of the outline changed sides, nor did the indenter move: its cells
             # are the same ones (only a cell whose centre is that close could change sides)
             fraction[:] = self._held[cells]
