@@ -47,6 +47,7 @@ and flood parts go to another core when there is one). Prints and saves JSON. A 
 """
 
 import argparse
+import contextlib
 import os
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -318,6 +319,23 @@ def _serve_client(address, fmt: str, seconds: float, core, queue) -> None:
     queue.put({"commands_sent": seq, "latency_s": latency})
 
 
+@contextlib.contextmanager
+def _client_process(ctx, target, args):
+    """A client process running ``target(*args)``, the last of which is its queue: started,
+    and its "ready" read, before the block; joined (or, still alive, stopped) after."""
+    proc = ctx.Process(target=target, args=args, daemon=True)
+    proc.start()
+    try:
+        if args[-1].get(timeout=60) != "ready":
+            raise RuntimeError("the client did not start")
+        yield
+    finally:
+        proc.join(10)
+        if proc.is_alive():  # ours, by its id
+            proc.terminate()
+            proc.join(5)
+
+
 def bench_serve(fmt: str, seconds: float, nodes: int, core) -> dict:
     """One ``tissuesim serve`` session (the PSM service) in wire format ``fmt`` with the
     client streaming servo_cp; its command-to-force latency."""
@@ -334,19 +352,9 @@ def bench_serve(fmt: str, seconds: float, nodes: int, core) -> dict:
     queue = ctx.Queue()
     with Bridge(BridgeLimits(watchdog=0.05), wire=wire_format(fmt)) as bridge:
         service = PSMBridge(bridge)
-        proc = ctx.Process(target=_serve_client, args=(bridge.address, fmt, seconds, core,
-                                                       queue), daemon=True)  # fmt: skip
-        proc.start()
-        try:
-            if queue.get(timeout=60) != "ready":
-                raise RuntimeError("the client did not start")
+        with _client_process(ctx, _serve_client, (bridge.address, fmt, seconds, core, queue)):
             rec = session.run(CRTKDriver(times, service, service.start))
             client = queue.get(timeout=30)
-        finally:
-            proc.join(10)
-            if proc.is_alive():  # ours, by its id
-                proc.terminate()
-                proc.join(5)
     return {
         "format": fmt,
         "grid": [nodes, nodes],
@@ -412,22 +420,13 @@ def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core,
         master = UDPMaster(bridge, setup.device, setup.dt)
         bridge.pacer = master.pacer
         args = (bridge.address, fmt, seconds, rate, 20261221, core, queue)
-        proc = ctx.Process(target=_client, args=args, daemon=True)
-        proc.start()
-        try:
-            if queue.get(timeout=60) != "ready":
-                raise RuntimeError("the client did not start")
+        with _client_process(ctx, _client, args):
             if slave == "psm":
                 loop, _ = run_scene(setup, nodes, master=master)
             else:
                 loop = setup.loop(master)
                 run_lumped(loop, setup.tissue, stop_when_done=False)
             client = queue.get(timeout=30)
-        finally:
-            proc.join(10)
-            if proc.is_alive():  # ours, by its id
-                proc.terminate()
-                proc.join(5)
     lateness = _lateness(bridge.late_s)
     return {
         "flood_rate_per_s": rate,

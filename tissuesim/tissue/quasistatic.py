@@ -252,7 +252,8 @@ class QuasiStaticTissue(Tissue):
         shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
         fraction, depth = self._fraction[:count], self._depth[:count]
         if (
-            count
+            hold > 0.0  # (the columns find their coverage every step)
+            and count
             and near == self._near_held
             and self._moved(d) < 0.25 * hold * self.grid.cell
             and outline_depths(

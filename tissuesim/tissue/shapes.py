@@ -148,12 +148,12 @@ def _polytope(c, mat, planes, x, y, out, hi):
 
 def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarray,
                      cell: float, fraction: np.ndarray, depth: np.ndarray,
-                     points: np.ndarray | None = None) -> None:  # fmt: skip
+                     points: np.ndarray) -> None:  # fmt: skip
     """For the grid cells ``cells`` the indenter's outline crosses (centres ``x, y`` [m],
     side ``cell`` [m]): the fraction of each cell the indenter presses (below the
     undeformed surface z = 0) into ``fraction``, and its depth [m] at the pressed point
     nearest the centre into ``depth`` (-inf where it presses none of the cell), that
-    point's (x, y) [m] into ``points`` (``(2, len(cells))``) if given.
+    point's (x, y) [m] into ``points`` (``(2, len(cells))``).
     ``shapes``: the indenter's geoms as ``(Shape, pos, mat)`` (MuJoCo's ``geom_xpos``,
     ``geom_xmat``), its face and, when it is near the surface, its stem.
 
@@ -162,7 +162,6 @@ def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarr
     its ends found exactly, :func:`_pressed_interval`). That is exact for an outline along the grid,
     corners included, and continuous in the indenter's position for any outline.
     """
-    points = np.empty((2, cells.shape[0])) if points is None else points
     _coverage(*_pack(shapes), x, y, cells, cell, fraction, depth, points)
 
 
