@@ -60,6 +60,49 @@ def _accounted(bridge: Bridge) -> bool:
     return c["received"] == bridge.rejected + c["accepted"] + c["superseded"] + c["dropped"]
 
 
+def _spy_on_accepted(bridge: Bridge) -> list:
+    """The commands ``bridge`` accepts from now on, as they are accepted (a list it fills)."""
+    accepted = []
+    receive = bridge.receive
+
+    def spy(check):
+        cmd = receive(check)
+        if cmd is not None:
+            accepted.append(cmd)
+        return cmd
+
+    bridge.receive = spy
+    return accepted
+
+
+def _assert_within_limits(session, rec, accepted, lo, hi) -> np.ndarray:
+    """No command ``accepted`` was out of range, and the arm of ``rec`` stayed in its joint
+    range and, within a tick's overrun, in the world box ``lo``..``hi`` [m]: the limits from
+    the DH table and the box, not from the bridge's code. Returns the tip's path [m]."""
+    lower = np.array([row.lower for row in DH_TABLE])
+    upper = np.array([row.upper for row in DH_TABLE])
+    T, arm = session.scene.T_world_base, session.scene.arm
+
+    def inside(p_base) -> bool:
+        p = T[:3, :3] @ np.asarray(p_base) + T[:3, 3]
+        return bool(np.all(p >= lo) and np.all(p <= hi))
+
+    for cmd in accepted:
+        v = np.array(cmd.values)
+        if cmd.kind == "servo_cp":
+            assert inside(v[:3])
+        elif cmd.kind == "servo_jp":
+            assert np.all(v >= lower) and np.all(v <= upper) and inside(arm.fk(v)[:3, 3])
+        elif cmd.kind == "servo_cf":
+            assert np.linalg.norm(v[:3]) <= 5.0 and np.linalg.norm(v[3:]) <= 0.05
+    q = np.column_stack([rec[name] for name in rec.joint_columns])
+    assert np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9)
+    tip = np.column_stack([rec[f"tip_{a}_m"] for a in "xyz"])
+    margin = 1e-4  # [m] a force command may overrun the box by one tick before it halts
+    assert np.all(tip >= lo - margin) and np.all(tip <= hi + margin)
+    return tip
+
+
 WAIT = 5.0  # [s] longest wait for a datagram on the loopback (generous: a loaded machine)
 
 
@@ -207,7 +250,6 @@ def test_hostile_packets_never_move_the_arm_outside_its_limits_and_are_counted(s
     """A client streams commands near the workspace's edge (increasing sequence numbers) and,
     from the same address (the worst case: a spoofed peer), hostile datagrams."""
     session = _session(nodes=2)
-    arm = session.scene.arm
     box = (0.002, 0.002, 0.001, 0.002)  # a small box: 60 ms at 50 mm/s would leave it
     with (
         Bridge(BridgeLimits(realtime=False, box=box)) as bridge,
@@ -220,16 +262,7 @@ def test_hostile_packets_never_move_the_arm_outside_its_limits_and_are_counted(s
             by_tick.setdefault(k, []).append(encode_command(kind, 1000 + seq, values))
         for k, data in noise:
             by_tick.setdefault(k, []).append(data)
-        accepted = []
-        receive = bridge.receive
-
-        def spy(check):
-            cmd = receive(check)
-            if cmd is not None:
-                accepted.append(cmd)
-            return cmd
-
-        bridge.receive = spy
+        accepted = _spy_on_accepted(bridge)
 
         def controller(psm, k):
             for data in by_tick.get(k, []):
@@ -239,30 +272,9 @@ def test_hostile_packets_never_move_the_arm_outside_its_limits_and_are_counted(s
         rec = session.run(CRTKDriver(_times(0.06), controller, service.start))
         assert bridge.counts["received"] == len(stream) + len(noise)  # loopback loses nothing
         assert _accounted(bridge)  # every packet applied, superseded or refused by name
-    # the limits, from the DH table and the box, not from the bridge's code
-    lower = np.array([row.lower for row in DH_TABLE])
-    upper = np.array([row.upper for row in DH_TABLE])
-    T = session.scene.T_world_base
     lo = np.array([-box[0], -box[1], -box[2]])
     hi = np.array([box[0], box[1], box[3]])
-
-    def inside(p_base) -> bool:
-        p = T[:3, :3] @ np.asarray(p_base) + T[:3, 3]
-        return bool(np.all(p >= lo) and np.all(p <= hi))
-
-    for cmd in accepted:  # nothing out of range was ever applied
-        v = np.array(cmd.values)
-        if cmd.kind == "servo_cp":
-            assert inside(v[:3])
-        elif cmd.kind == "servo_jp":
-            assert np.all(v >= lower) and np.all(v <= upper) and inside(arm.fk(v)[:3, 3])
-        elif cmd.kind == "servo_cf":
-            assert np.linalg.norm(v[:3]) <= 5.0 and np.linalg.norm(v[3:]) <= 0.05
-    q = np.column_stack([rec[name] for name in rec.joint_columns])
-    assert np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9)
-    tip = np.column_stack([rec[f"tip_{a}_m"] for a in "xyz"])
-    margin = 1e-4  # [m] a force command may overrun the box by one tick before it halts
-    assert np.all(tip >= lo - margin) and np.all(tip <= hi + margin)
+    tip = _assert_within_limits(session, rec, accepted, lo, hi)
     speed = np.linalg.norm(np.diff(tip, axis=0), axis=1) / 1e-3
     assert speed.max() <= 0.1  # [m/s] steps the arm can follow (limit 0.05; achieved 0.043)
 

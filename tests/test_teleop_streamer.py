@@ -13,9 +13,16 @@ import time
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_teleop_bridge import JOIN, _accounted, _session, _times, command
+from test_teleop_bridge import (
+    JOIN,
+    _accounted,
+    _assert_within_limits,
+    _session,
+    _spy_on_accepted,
+    _times,
+    command,
+)
 
-from tissuesim.arm.psm import DH_TABLE
 from tissuesim.drivers.teleop import CRTKDriver
 from tissuesim.teleop.bridge import Bridge, BridgeLimits, PSMBridge
 from tissuesim.teleop.streamer import DvrkJson
@@ -219,7 +226,6 @@ def test_no_json_datagram_raises_leaves_the_limits_or_stops_the_state_stream(str
     """A dVRK client streams commands near the workspace's edge and, from the same address
     (a spoofed peer: the worst case), hostile datagrams."""
     session = _session(nodes=2)
-    arm = session.scene.arm
     box = (0.002, 0.002, DEPTH, 0.002)
     by_tick: dict[int, list[bytes]] = {}
     for k, (kind, values) in sorted(stream, key=lambda e: e[0]):
@@ -234,16 +240,7 @@ def test_no_json_datagram_raises_leaves_the_limits_or_stops_the_state_stream(str
         client.bind(("127.0.0.1", 0))
         client.setblocking(False)
         service = PSMBridge(bridge)
-        accepted = []
-        receive = bridge.receive
-
-        def spy(check):
-            cmd = receive(check)
-            if cmd is not None:
-                accepted.append(cmd)
-            return cmd
-
-        bridge.receive = spy
+        accepted = _spy_on_accepted(bridge)
 
         def controller(psm, k):
             for data in by_tick.get(k, []):
@@ -259,29 +256,12 @@ def test_no_json_datagram_raises_leaves_the_limits_or_stops_the_state_stream(str
         rec = session.run(CRTKDriver(_times(0.06), controller, service.start))
         assert bridge.counts["received"] == len(stream) + len(noise)
         assert _accounted(bridge)
-    lower = np.array([row.lower for row in DH_TABLE])
-    upper = np.array([row.upper for row in DH_TABLE])
-    T = session.scene.T_world_base
     lo, hi = np.array([-box[0], -box[1], -DEPTH]), np.array([box[0], box[1], box[3]])
-
-    def inside(p_base) -> bool:
-        p = T[:3, :3] @ np.asarray(p_base) + T[:3, 3]
-        return bool(np.all(p >= lo) and np.all(p <= hi))
-
-    for cmd in accepted:  # nothing out of range, non-finite or mis-shaped was applied
+    for cmd in accepted:  # nothing non-finite or mis-shaped was applied (ranges: below)
         v = np.array(cmd.values)
         assert v.shape == (6,) and np.all(np.isfinite(v))
-        if cmd.kind == "servo_cp":
-            assert inside(v[:3])
-        elif cmd.kind == "servo_jp":
-            assert np.all(v >= lower) and np.all(v <= upper) and inside(arm.fk(v)[:3, 3])
-        elif cmd.kind == "servo_cf":
-            assert np.linalg.norm(v[:3]) <= 5.0 and np.linalg.norm(v[3:]) <= 0.05
-    q = np.column_stack([rec[name] for name in rec.joint_columns])
-    assert np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9)
-    tip = np.column_stack([rec[f"tip_{a}_m"] for a in "xyz"])
+    _assert_within_limits(session, rec, accepted, lo, hi)
     margin = 1e-4  # [m] a force command may overrun the box by one tick before it halts
-    assert np.all(tip >= lo - margin) and np.all(tip <= hi + margin)
     assert rec["depth_m"].max() <= DEPTH + margin  # never beyond the measured depth
     # the state stream: from the pairing on, every tick the five read commands
     if bridge.connected:
