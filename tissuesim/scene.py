@@ -244,6 +244,7 @@ def build(spec: SceneSpec | None = None) -> Scene:
     world.sensor.add("force", name="ft_force", site=ft)
     world.sensor.add("torque", name="ft_torque", site=ft)
     scene = Scene(world, spec, kin, T, prefix=prefix, contact=(cls.solref, cls.solimp))
-    if spec.grid is not None:
+    if spec.grid is not None:  # the placeholder block gives way to the tissue's own parts
+        patch.remove()
         tissue_class(spec.contact).insert_mjcf(world, scene)
     return scene

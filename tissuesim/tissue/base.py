@@ -47,8 +47,8 @@ class Tissue(ABC):
     @abstractmethod
     def insert_mjcf(root, scene) -> None:
         """Put this tissue's MuJoCo parts into the composed scene ``root`` (its
-        ``dm_control.mjcf`` root; ``scene``: the :class:`tissuesim.scene.Scene` being
-        built)."""
+        ``dm_control.mjcf`` root, the tissue body's placeholder block removed; ``scene``:
+        the :class:`tissuesim.scene.Scene` being built)."""
 
     @staticmethod
     def finish_xml(text: str, scene) -> str:

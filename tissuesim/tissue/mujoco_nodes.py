@@ -107,8 +107,7 @@ class NodeTissue(Tissue):
 
     @staticmethod
     def insert_mjcf(root, scene) -> None:
-        for placeholder in list(root.find("body", "tissue").geom):
-            placeholder.remove()
+        pass  # its nodes go in as text (finish_xml)
 
     @staticmethod
     def finish_xml(text: str, scene) -> str:

@@ -65,7 +65,7 @@ def insert_surface(root, grid: GridSpec, arm_joints: list[str], timestep: float)
     """Put the quasi-static tissue's MuJoCo parts into a composed scene (its dm_control
     root), as a model of its own named ``tissue`` attached to the ``tissue`` body.
 
-    The body's placeholder block becomes a visual-only height field of the node grid
+    In place of the body's placeholder block, a visual-only height field of the node grid
     (the surface for MuJoCo's viewer and ``scene --export``;
     :meth:`QuasiStaticTissue.update_visual` refreshes it); for an arm, the three
     implicit-coupling tendons over ``arm_joints`` (coefficients 0 until contact,
@@ -74,8 +74,6 @@ def insert_surface(root, grid: GridSpec, arm_joints: list[str], timestep: float)
     from dm_control import mjcf  # imported by tissuesim.scene, which calls this
 
     body = root.find("body", "tissue")
-    for placeholder in list(body.geom):
-        placeholder.remove()
     part = mjcf.RootElement(model="tissue")  # its names: "tissue/..."
     sx, sy = (float((grid.nx - 1) * grid.cell / 2), float((grid.ny - 1) * grid.cell / 2))
     depth = float(grid.thickness)
