@@ -47,8 +47,7 @@ GOAL_STEPS_PER_S_32 = 5000.0
 
 def env_rate(n: int, arm: str, steps: int, repeats: int, wrapped: bool) -> dict:
     """Steps per second of the environment (median of ``repeats`` runs of ``steps``)."""
-    env = gymnasium.make("tissuesim/Palpate-v0", grid=n, arm=arm, control_period=1,
-                         time_budget=1e6)  # fmt: skip
+    env = gymnasium.make("tissuesim/Palpate-v0", grid=n, arm=arm, control_period=1, time_budget=1e6)
     target = env if wrapped else env.unwrapped
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, 5)).astype(np.float32)
     actions[:, 0] = np.abs(actions[:, 0])  # mostly pressing: the tissue is in contact
@@ -63,9 +62,16 @@ def env_rate(n: int, arm: str, steps: int, repeats: int, wrapped: bool) -> dict:
         rates.append(steps / (time.perf_counter() - t0))
     contact = env.unwrapped.tissue.in_contact.sum()
     env.close()
-    return {"grid": n, "arm": arm, "wrapped": wrapped, "steps": steps, "repeats": repeats,
-            "steps_per_s_median": float(np.median(rates)), "steps_per_s": rates,
-            "nodes_in_contact_at_end": int(contact)}  # fmt: skip
+    return {
+        "grid": n,
+        "arm": arm,
+        "wrapped": wrapped,
+        "steps": steps,
+        "repeats": repeats,
+        "steps_per_s_median": float(np.median(rates)),
+        "steps_per_s": rates,
+        "nodes_in_contact_at_end": int(contact),
+    }
 
 
 def press_and_slide(spec: SceneSpec, duration: float) -> ContactPath:
@@ -88,8 +94,9 @@ def map_cost(n: int, duration: float, repeats: int) -> list[dict]:
         "uniform": liver,
         "liver-metastasis map": map_file.load("liver-metastasis").network(grid),
         "random image map (every node distinct)": TissueMap(
-            liver, (Image(stiffness_scale=4.0, values=noise),)).network(grid),
-    }  # fmt: skip
+            liver, (Image(stiffness_scale=4.0, values=noise),)
+        ).network(grid),
+    }
     Session(spec, liver).run(KinematicDriver(press_and_slide(spec, duration)))  # warm-up
     medians: dict[str, list[float]] = {name: [] for name in tissues}
     for _ in range(repeats):  # round robin: a tissue measured first runs slower (measured)
@@ -99,9 +106,15 @@ def map_cost(n: int, duration: float, repeats: int) -> list[dict]:
     rows = []
     for name, tissue in tissues.items():
         sets = 1 if name == "uniform" else kernel_params(tissue)[0].shape[1]
-        rows.append({"grid": n, "tissue": name, "distinct_parameter_sets": sets,
-                     "us_per_step_median": float(np.median(medians[name])),
-                     "us_per_step_runs": medians[name]})  # fmt: skip
+        rows.append(
+            {
+                "grid": n,
+                "tissue": name,
+                "distinct_parameter_sets": sets,
+                "us_per_step_median": float(np.median(medians[name])),
+                "us_per_step_runs": medians[name],
+            }
+        )
     base = rows[0]["us_per_step_median"]
     for r in rows:
         r["cost_over_uniform"] = r["us_per_step_median"] / base - 1.0
@@ -114,8 +127,9 @@ def main() -> None:
     parser.add_argument("--grids", type=int, nargs="+", default=[32, 64])
     parser.add_argument("--steps", type=int, default=20000, help="environment steps per run")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--duration", type=float, default=1.5,
-                        help="simulated seconds of each map-cost session")  # fmt: skip
+    parser.add_argument(
+        "--duration", type=float, default=1.5, help="simulated seconds of each map-cost session"
+    )
     args = parser.parse_args()
     envs, costs = [], []
     for n in args.grids:
@@ -127,19 +141,27 @@ def main() -> None:
         costs += rows
         for r in rows:
             print(json.dumps(r), flush=True)
-    sessions = {str(r["grid"]): 1e6 / r["us_per_step_median"] for r in costs
-                if r["tissue"] == "uniform"}  # fmt: skip
+    sessions = {
+        str(r["grid"]): 1e6 / r["us_per_step_median"] for r in costs if r["tissue"] == "uniform"
+    }
     best = {f"{r['grid']}/{r['arm']}": r["steps_per_s_median"] for r in envs if r["wrapped"]}
     met = {}
     if 32 in args.grids:
         met["32x32_mocap_steps_per_s"] = best["32/mocap"] >= GOAL_STEPS_PER_S_32
     goals = {"env_steps_per_s_32x32": GOAL_STEPS_PER_S_32}
-    result = {"benchmark": "bench_env", "machine": describe_machine(), "environment": envs,
-              "session_steps_per_s_peer": sessions, "map_cost": costs, "goals": goals,
-              "goals_met": met}  # fmt: skip
+    result = {
+        "benchmark": "bench_env",
+        "machine": describe_machine(),
+        "environment": envs,
+        "session_steps_per_s_peer": sessions,
+        "map_cost": costs,
+        "goals": goals,
+        "goals_met": met,
+    }
     write_json(args.out, result)
-    print(json.dumps({"env_steps_per_s": best, "session_peer": sessions, "goals_met": met},
-                     indent=2))  # fmt: skip
+    print(
+        json.dumps({"env_steps_per_s": best, "session_peer": sessions, "goals_met": met}, indent=2)
+    )
 
 
 if __name__ == "__main__":

@@ -78,8 +78,9 @@ def _loo_models() -> dict:
     return {name: fit.model_class(name) for name in fit.FIT_ORDER}
 
 
-def leave_one_rate_out(tiny: bool, only: list[str] | None = None, saved: dict | None = None
-                       ) -> dict:  # fmt: skip
+def leave_one_rate_out(
+    tiny: bool, only: list[str] | None = None, saved: dict | None = None
+) -> dict:
     """Every model fitted to three rates, predicting the fourth; ranked by the worst.
     ``only``: these models alone, their rows replacing those of ``saved`` (the others
     kept)."""
@@ -137,8 +138,14 @@ def tissue_step(tiny: bool) -> dict:
             t0 = time.perf_counter()
             palpate(Palpation(scene, params, history))
             runs[label].append(1e6 * (time.perf_counter() - t0) / history.t.size)
-    out = {label: {"us_per_step": float(np.median(us)), "branches": models[label].network().nb,
-                   "us_per_step_runs": us} for label, us in runs.items()}  # fmt: skip
+    out = {
+        label: {
+            "us_per_step": float(np.median(us)),
+            "branches": models[label].network().nb,
+            "us_per_step_runs": us,
+        }
+        for label, us in runs.items()
+    }
     pairs = np.divide(*(runs[k] for k in ("nonlinear-fractional-wiechert", "nonlinear-wiechert")))
     out["ratio"] = float(np.median(pairs))  # the median of the alternated pairs' ratios
     out["ratio_runs"] = pairs.tolist()
@@ -174,13 +181,26 @@ def nm_to_target(curves, target: float, max_evals: int) -> dict:
 
     t0 = time.perf_counter()
     try:
-        minimize(f, space.start, method="Nelder-Mead",
-                 options={"maxfev": max_evals, "maxiter": max_evals, "xatol": 0, "fatol": 0,
-                          "adaptive": True})  # fmt: skip
+        minimize(
+            f,
+            space.start,
+            method="Nelder-Mead",
+            options={
+                "maxfev": max_evals,
+                "maxiter": max_evals,
+                "xatol": 0,
+                "fatol": 0,
+                "adaptive": True,
+            },
+        )
     except StopIteration:
         pass
-    return {"wall_time_s": time.perf_counter() - t0, "evaluations": obj.evaluations,
-            "rmse_sum_N": best[0], "reached": bool(best[0] <= 1.001 * target)}  # fmt: skip
+    return {
+        "wall_time_s": time.perf_counter() - t0,
+        "evaluations": obj.evaluations,
+        "rmse_sum_N": best[0],
+        "reached": bool(best[0] <= 1.001 * target),
+    }
 
 
 def exact_jacobian(curves, tiny: bool) -> dict:
@@ -189,14 +209,27 @@ def exact_jacobian(curves, tiny: bool) -> dict:
     kw = {"starts": 1} if tiny else {}
     for jac in ("exact", "fd"):
         r = fit.fit("nonlinear-wiechert", curves, jacobian=jac, **kw)
-        out[f"default_{jac}"] = {"wall_time_s": r.wall_time_s, "evaluations": r.evaluations,
-                                 "wls": r.wls, "undetermined": r.undetermined}  # fmt: skip
+        out[f"default_{jac}"] = {
+            "wall_time_s": r.wall_time_s,
+            "evaluations": r.evaluations,
+            "wls": r.wls,
+            "undetermined": r.undetermined,
+        }
     budget = 30 if tiny else 5000
     for jac in ("exact", "fd"):
-        r = fit.fit("nonlinear-wiechert", curves, jacobian=jac, starts=1,
-                    max_evaluations=budget, tolerance=1e-10)  # fmt: skip
-        out[f"converged_{jac}"] = {"wall_time_s": r.wall_time_s, "evaluations": r.evaluations,
-                                   "wls": r.wls}  # fmt: skip
+        r = fit.fit(
+            "nonlinear-wiechert",
+            curves,
+            jacobian=jac,
+            starts=1,
+            max_evaluations=budget,
+            tolerance=1e-10,
+        )
+        out[f"converged_{jac}"] = {
+            "wall_time_s": r.wall_time_s,
+            "evaluations": r.evaluations,
+            "wls": r.wls,
+        }
     out["converged_cost_rel_difference"] = abs(
         out["converged_exact"]["wls"] / out["converged_fd"]["wls"] - 1
     )
@@ -209,10 +242,12 @@ def exact_jacobian(curves, tiny: bool) -> dict:
     r = obj.residuals(np.vstack([theta + e, theta - e]))
     fd = ((r[: theta.size] - r[theta.size :]) / 2e-4).T
     col = np.max(np.abs(jac - fd), axis=0) / np.max(np.abs(fd), axis=0)
-    out["jacobian_max_column_rel_error_vs_central_fd"] = dict(zip(space.names, col.tolist(),
-                                                                  strict=True))  # fmt: skip
-    out["speedup_default_fit"] = (out["default_fd"]["wall_time_s"]
-                                  / out["default_exact"]["wall_time_s"])  # fmt: skip
+    out["jacobian_max_column_rel_error_vs_central_fd"] = dict(
+        zip(space.names, col.tolist(), strict=True)
+    )
+    out["speedup_default_fit"] = (
+        out["default_fd"]["wall_time_s"] / out["default_exact"]["wall_time_s"]
+    )
     return out
 
 
@@ -221,13 +256,24 @@ def posterior_rate(curves, tiny: bool) -> dict:
     r = fit.fit("nonlinear-wiechert", curves, starts=1 if tiny else 4)
     obj = Objective(fit.make_space(fit.model_class("nonlinear-wiechert"), curves), curves)
     steps = 30 if tiny else 1000
-    p = posterior.sample(obj, r.theta, walkers=32, steps=steps, seed=0,
-                         spread=posterior.start_spread(r.rel_std_errors))  # fmt: skip
-    return {"walkers": p.walkers, "steps": steps, "wall_time_s": p.wall_time_s,
-            "samples_per_s": p.evaluations / p.wall_time_s, "converged": p.converged,
-            "max_autocorrelation_time": float(np.max(p.tau)),
-            "undetermined_posterior": p.undetermined,
-            "undetermined_gauss_newton": r.undetermined}  # fmt: skip
+    p = posterior.sample(
+        obj,
+        r.theta,
+        walkers=32,
+        steps=steps,
+        seed=0,
+        spread=posterior.start_spread(r.rel_std_errors),
+    )
+    return {
+        "walkers": p.walkers,
+        "steps": steps,
+        "wall_time_s": p.wall_time_s,
+        "samples_per_s": p.evaluations / p.wall_time_s,
+        "converged": p.converged,
+        "max_autocorrelation_time": float(np.max(p.tau)),
+        "undetermined_posterior": p.undetermined,
+        "undetermined_gauss_newton": r.undetermined,
+    }
 
 
 def main() -> None:
@@ -236,8 +282,11 @@ def main() -> None:
     parser.add_argument("--max-nm-evals", type=int, default=50_000)
     parser.add_argument("--tiny", action="store_true", help="check the script runs (seconds)")
     parser.add_argument("--part", choices=("all", "loo", "tissue"), default="all")
-    parser.add_argument("--models", nargs="+", help="with --part loo: these models only "
-                        "(their rows replace the saved ones)")  # fmt: skip
+    parser.add_argument(
+        "--models",
+        nargs="+",
+        help="with --part loo: these models only (their rows replace the saved ones)",
+    )
     args = parser.parse_args()
     if args.part != "all":
         saved = json.loads(args.out.read_text()) if args.out.exists() else {}
@@ -270,23 +319,33 @@ def main() -> None:
         row = {"problem": name, "samples": sum(c.samples for c in curves)}
         for label, r in (("lsq", lsq), ("nm_fminsearch_budget", nm)):
             row[label] = {
-                "wall_time_s": r.wall_time_s, "evaluations": r.evaluations,
-                "rmse_sum_N": r.rmse_sum_N, "wls": r.wls,
+                "wall_time_s": r.wall_time_s,
+                "evaluations": r.evaluations,
+                "rmse_sum_N": r.rmse_sum_N,
+                "wls": r.wls,
                 "rmse_fraction_of_peak": [c.rmse_fraction_of_peak for c in r.curves],
-            }  # fmt: skip
+            }
         row["nm_to_lsq_cost"] = target
         row["speedup_vs_nm_budget"] = nm.wall_time_s / lsq.wall_time_s
         row["speedup_vs_nm_to_equal_cost"] = (
             target["wall_time_s"] / lsq.wall_time_s if target["reached"] else None
         )
         rows.append(row)
-        print(f"{name}: lsq {lsq.wall_time_s:.2f} s ({lsq.evaluations} sets, "
-              f"cost {lsq.rmse_sum_N:.4g} N); nm {nm.wall_time_s:.2f} s "
-              f"(cost {nm.rmse_sum_N:.4g} N); nm to lsq's cost: {target['wall_time_s']:.2f} s, "
-              f"{target['evaluations']} sets, reached={target['reached']}")  # fmt: skip
-    two_curve = rows[0] if rows else {"lsq": {"wall_time_s": None},
-                                       "speedup_vs_nm_budget": None,
-                                       "speedup_vs_nm_to_equal_cost": None}  # fmt: skip
+        print(
+            f"{name}: lsq {lsq.wall_time_s:.2f} s ({lsq.evaluations} sets, "
+            f"cost {lsq.rmse_sum_N:.4g} N); nm {nm.wall_time_s:.2f} s "
+            f"(cost {nm.rmse_sum_N:.4g} N); nm to lsq's cost: {target['wall_time_s']:.2f} s, "
+            f"{target['evaluations']} sets, reached={target['reached']}"
+        )
+    two_curve = (
+        rows[0]
+        if rows
+        else {
+            "lsq": {"wall_time_s": None},
+            "speedup_vs_nm_budget": None,
+            "speedup_vs_nm_to_equal_cost": None,
+        }
+    )
     result = {
         "benchmark": "bench_fit",
         "machine": describe_machine(),

@@ -78,13 +78,20 @@ def ours(
     steps = rec.step_seconds
     median, p99 = 1e6 * float(np.median(steps)), 1e6 * float(np.percentile(steps, 99))
     return {
-        "grid": n, "contact": contact, "coupling": coupling, "arm": arm,
-        "indenter": f"{indenter.kind} {indenter.size * 1e3:g} mm", "depth_m": depth,
+        "grid": n,
+        "contact": contact,
+        "coupling": coupling,
+        "arm": arm,
+        "indenter": f"{indenter.kind} {indenter.size * 1e3:g} mm",
+        "depth_m": depth,
         "simulated_s": rec.steps * rec.timestep,
-        "us_per_step_median": median, "us_per_step_p99": p99, "p99_over_median": p99 / median,
-        "real_time_factor": rec.real_time_factor, "peak_force_N": float(rec["force_N"].max()),
+        "us_per_step_median": median,
+        "us_per_step_p99": p99,
+        "p99_over_median": p99 / median,
+        "real_time_factor": rec.real_time_factor,
+        "peak_force_N": float(rec["force_N"].max()),
         "build_and_run_s": total,
-    }  # fmt: skip
+    }
 
 
 def flexcomp(n: int, steps: int) -> dict:
@@ -108,10 +115,14 @@ def flexcomp(n: int, steps: int) -> dict:
         data.mocap_pos[0, 2] = 0.0055 - 0.0005 - depth[k]
         mujoco.mj_step(model, data)
         times[k] = time.perf_counter() - t0
-    return {"grid": n, "layers": 3, "steps": steps,
-            "us_per_step_median": 1e6 * float(np.median(times)),
-            "us_per_step_p99": 1e6 * float(np.percentile(times, 99)),
-            "mujoco_warnings": data.warning.number.tolist()}  # fmt: skip
+    return {
+        "grid": n,
+        "layers": 3,
+        "steps": steps,
+        "us_per_step_median": 1e6 * float(np.median(times)),
+        "us_per_step_p99": 1e6 * float(np.percentile(times, 99)),
+        "mujoco_warnings": data.warning.number.tolist(),
+    }
 
 
 def _child_cpu_s() -> float:
@@ -134,18 +145,23 @@ def main_job(repeats: int) -> dict:
         for argv, key in (([], "all"), (["--rerun", "off", "--no-plot"], "off")):
             with tempfile.TemporaryDirectory() as tmp:
                 load, cpu, t0 = os.getloadavg()[0], _child_cpu_s(), time.perf_counter()
-                subprocess.run([str(exe), "palpate", *argv], cwd=tmp, check=True,
-                               capture_output=True, env=env)  # fmt: skip
+                subprocess.run(
+                    [str(exe), "palpate", *argv], cwd=tmp, check=True, capture_output=True, env=env
+                )
                 wall = time.perf_counter() - t0
-                for name, value in (("wall", wall), ("cpu", _child_cpu_s() - cpu),
-                                    ("load", load)):  # fmt: skip
+                for name, value in (("wall", wall), ("cpu", _child_cpu_s() - cpu), ("load", load)):
                     runs[key].setdefault(name, []).append(value)
     all_, off = runs["all"], runs["off"]
-    return {"command": "tissuesim palpate", "wall_s": all_["wall"], "cpu_s": all_["cpu"],
-            "load_1min": all_["load"], "wall_s_median": float(np.median(all_["wall"])),
-            "cpu_s_median": float(np.median(all_["cpu"])),
-            "without_rerun_and_plot_s_median": float(np.median(off["wall"])),
-            "without_rerun_and_plot_cpu_s_median": float(np.median(off["cpu"]))}  # fmt: skip
+    return {
+        "command": "tissuesim palpate",
+        "wall_s": all_["wall"],
+        "cpu_s": all_["cpu"],
+        "load_1min": all_["load"],
+        "wall_s_median": float(np.median(all_["wall"])),
+        "cpu_s_median": float(np.median(all_["cpu"])),
+        "without_rerun_and_plot_s_median": float(np.median(off["wall"])),
+        "without_rerun_and_plot_cpu_s_median": float(np.median(off["cpu"])),
+    }
 
 
 def main() -> None:
@@ -155,9 +171,10 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
     parser.add_argument("--repeats", type=int, default=3, help="runs of the main job")
     parser.add_argument(
-        "--main-job-only", action="store_true",
+        "--main-job-only",
+        action="store_true",
         help="measure the main job only (print its JSON, save nothing)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--layer-grids",
         type=int,
@@ -196,20 +213,26 @@ def main() -> None:
 
     speedups = {}
     for n in args.grids:
-        entry = {"vs_mujoco_contact": row(n, "mujoco")["us_per_step_median"]
-                 / row(n, "tissue")["us_per_step_median"]}  # fmt: skip
+        entry = {
+            "vs_mujoco_contact": row(n, "mujoco")["us_per_step_median"]
+            / row(n, "tissue")["us_per_step_median"]
+        }
         peer = next((p for p in peers if p["grid"] == n), None)
         if peer:
             mine = row(n, "tissue")["us_per_step_median"]
             entry["vs_flexcomp"] = peer["us_per_step_median"] / mine
         speedups[str(n)] = entry
-    goals = {"real_time_factor": {"32": 10.0, "64": 3.0, "128": 1.0},
-             "vs_mujoco_contact_32": 10.0, "p99_over_median_max": 2.0,
-             "main_job_wall_s": 2.5}  # fmt: skip
+    goals = {
+        "real_time_factor": {"32": 10.0, "64": 3.0, "128": 1.0},
+        "vs_mujoco_contact_32": 10.0,
+        "p99_over_median_max": 2.0,
+        "main_job_wall_s": 2.5,
+    }
     met = {
         f"real_time_{n}": row(int(n), "tissue")["real_time_factor"] >= g
-        for n, g in goals["real_time_factor"].items() if int(n) in args.grids
-    }  # fmt: skip
+        for n, g in goals["real_time_factor"].items()
+        if int(n) in args.grids
+    }
     if 32 in args.grids:
         met["vs_mujoco_contact_32"] = speedups["32"]["vs_mujoco_contact"] >= 10.0
     met["p99_over_median"] = all(
@@ -225,9 +248,16 @@ def main() -> None:
             if n == 32:
                 met["layer_p99_32_below_1ms"] = layer["us_per_step_p99"] < 1000.0
     met["main_job"] = job["wall_s_median"] <= goals["main_job_wall_s"]
-    result = {"benchmark": "bench_palpate", "machine": describe_machine(), "tissuesim": rows,
-              "flexcomp": peers, "main_job": job, "speedups": speedups, "goals": goals,
-              "goals_met": met}  # fmt: skip
+    result = {
+        "benchmark": "bench_palpate",
+        "machine": describe_machine(),
+        "tissuesim": rows,
+        "flexcomp": peers,
+        "main_job": job,
+        "speedups": speedups,
+        "goals": goals,
+        "goals_met": met,
+    }
     write_json(args.out, result)
     print(json.dumps({"speedups": speedups, "goals_met": met}, indent=2))
 

@@ -54,8 +54,9 @@ def one(spec_path: Path, engine, workdir: Path) -> dict:
     spec = load(spec_path)
     clock = Clock(len(spec.tasks))
     t0 = time.monotonic()
-    summary = run_sweep(list(spec.tasks), engine, SweepFolder(workdir), spec.text, {},
-                        progress=clock)  # fmt: skip
+    summary = run_sweep(
+        list(spec.tasks), engine, SweepFolder(workdir), spec.text, {}, progress=clock
+    )
     wall = time.monotonic() - t0
     n = len(clock.times)
     warm = (
@@ -64,11 +65,15 @@ def one(spec_path: Path, engine, workdir: Path) -> dict:
         else None
     )
     return {
-        "engine": engine.name, "workers": engine.workers, "tasks": summary.tasks,
-        "failed": summary.failed, "wall_s": wall, "tasks_per_min": 60.0 * n / wall,
+        "engine": engine.name,
+        "workers": engine.workers,
+        "tasks": summary.tasks,
+        "failed": summary.failed,
+        "wall_s": wall,
+        "tasks_per_min": 60.0 * n / wall,
         "tasks_per_min_after_start_up": None if warm is None else 60.0 * warm,
         "median_task_s": float(np.median([r["wall_time_s"] for r in summary.rows])),
-    }  # fmt: skip
+    }
 
 
 def main() -> None:
@@ -92,9 +97,11 @@ def main() -> None:
                 engine = LocalEngine(w) if name == "local" else RayEngine(workers=w)
                 r = one(spec, engine, Path(tmp) / f"{name}-{w}")
                 results.append(r)
-                print(f"{name:5s} {w} workers: {r['tasks_per_min']:.1f} tasks/min "
-                      f"({r['tasks_per_min_after_start_up'] or float('nan'):.1f} after "
-                      f"start-up), median task {r['median_task_s']:.2f} s")  # fmt: skip
+                print(
+                    f"{name:5s} {w} workers: {r['tasks_per_min']:.1f} tasks/min "
+                    f"({r['tasks_per_min_after_start_up'] or float('nan'):.1f} after "
+                    f"start-up), median task {r['median_task_s']:.2f} s"
+                )
     speedups = {}
     for name in engines:
         by = {r["workers"]: r for r in results if r["engine"] == name}
@@ -108,12 +115,22 @@ def main() -> None:
                 f"{name}: {speedups[name]['total']:.2f}x from 1 to 2 workers "
                 f"({speedups[name]['after_start_up']:.2f}x after start-up; goal {GOAL}x)"
             )
-    write_json(args.out, {
-        "benchmark": "sweep throughput against workers", "goal_speedup_1_to_2": GOAL,
-        "settings": {"tasks": args.tasks, "grid": args.grid, "hold": args.hold,
-                     "command": "palpate (PSM, flat punch, 4 mm, 100..750 mm/min)"},
-        "machine": describe_machine(), "results": results, "speedup_1_to_2": speedups,
-    })  # fmt: skip
+    write_json(
+        args.out,
+        {
+            "benchmark": "sweep throughput against workers",
+            "goal_speedup_1_to_2": GOAL,
+            "settings": {
+                "tasks": args.tasks,
+                "grid": args.grid,
+                "hold": args.hold,
+                "command": "palpate (PSM, flat punch, 4 mm, 100..750 mm/min)",
+            },
+            "machine": describe_machine(),
+            "results": results,
+            "speedup_1_to_2": speedups,
+        },
+    )
     print(f"-> {args.out}")
 
 

@@ -79,8 +79,12 @@ SERVE_SECONDS = 2.0  # [s] of servo_cp per serve session
 def _us(values) -> dict:
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
-    return {"median": 1e6 * float(np.median(v)), "p99": 1e6 * float(np.percentile(v, 99)),
-            "max": 1e6 * float(v.max()), "samples": int(v.size)}  # fmt: skip
+    return {
+        "median": 1e6 * float(np.median(v)),
+        "p99": 1e6 * float(np.percentile(v, 99)),
+        "max": 1e6 * float(v.max()),
+        "samples": int(v.size),
+    }
 
 
 def bench_teleop(architecture: str, nodes: int, duration: float) -> dict:
@@ -112,8 +116,11 @@ def bench_peer(nodes: int, duration: float) -> dict:
     rate = 4e-3
     history = ramp_hold(4e-3, rate, max(duration - 4e-3 / rate, 0.0), 1e-3)
     rec = palpate(Palpation(spec, specific, history))
-    return {"grid": [nodes, nodes], "session_step_us": _us(rec.step_seconds),
-            "real_time_factor": rec.real_time_factor}  # fmt: skip
+    return {
+        "grid": [nodes, nodes],
+        "session_step_us": _us(rec.step_seconds),
+        "real_time_factor": rec.real_time_factor,
+    }
 
 
 # ------------------------------------------------------------------------------- flood
@@ -381,8 +388,9 @@ def _lateness(late_s: np.ndarray) -> dict:
     }
 
 
-def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core,
-                fmt: str = "binary") -> dict:  # fmt: skip
+def bench_flood(
+    rate: float, seconds: float, slave: str, nodes: int, core, fmt: str = "binary"
+) -> dict:
     """One external-master session over the bridge in wire format ``fmt``, with a flood of
     ``rate`` datagrams/s (0: the client alone)."""
     from tissuesim.teleop.bridge import Bridge, BridgeLimits, UDPMaster
@@ -451,17 +459,30 @@ def bench_flood(rate: float, seconds: float, slave: str, nodes: int, core,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=OUT, help=f"JSON result (default {OUT})")
-    parser.add_argument("--grids", type=int, nargs="+", default=[32, 64],
-                        help="nodes per side (default 32 64)")  # fmt: skip
-    parser.add_argument("--duration", type=float, default=3.0,
-                        help="simulated seconds per run (default 3)")  # fmt: skip
-    parser.add_argument("--core", type=int, default=None,
-                        help="CPU to pin to (default: the first allowed; -1: none)")  # fmt: skip
-    parser.add_argument("--only", choices=["latency", "serve", "flood"], default=None,
-                        help="one part (default: all three)")  # fmt: skip
-    parser.add_argument("--serve-seconds", type=float, default=SERVE_SECONDS,
-                        help="length of each serve session [s] "
-                        f"(default {SERVE_SECONDS:g})")  # fmt: skip
+    parser.add_argument(
+        "--grids", type=int, nargs="+", default=[32, 64], help="nodes per side (default 32 64)"
+    )
+    parser.add_argument(
+        "--duration", type=float, default=3.0, help="simulated seconds per run (default 3)"
+    )
+    parser.add_argument(
+        "--core",
+        type=int,
+        default=None,
+        help="CPU to pin to (default: the first allowed; -1: none)",
+    )
+    parser.add_argument(
+        "--only",
+        choices=["latency", "serve", "flood"],
+        default=None,
+        help="one part (default: all three)",
+    )
+    parser.add_argument(
+        "--serve-seconds",
+        type=float,
+        default=SERVE_SECONDS,
+        help=f"length of each serve session [s] (default {SERVE_SECONDS:g})",
+    )
     parser.add_argument(
         "--flood-rate",
         type=float,
@@ -497,9 +518,11 @@ def main() -> None:
         r = bench_serve(fmt, args.serve_seconds, 16, other)
         serves.append(r)
         lat = r["command_to_force_us"]
-        print(f"serve {fmt:9s}: command to force median {lat['median']:7.1f} us, "
-              f"p99 {lat['p99']:7.1f} us ({lat['samples']} commands), "
-              f"{r['slips']} slips")  # fmt: skip
+        print(
+            f"serve {fmt:9s}: command to force median {lat['median']:7.1f} us, "
+            f"p99 {lat['p99']:7.1f} us ({lat['samples']} commands), "
+            f"{r['slips']} slips"
+        )
     flood_runs = [(f, r) for f in FORMATS for r in (0.0, args.flood_rate)]  # alone, flooded
     for fmt, rate in flood_runs if args.only in (None, "flood") else []:
         r = bench_flood(rate, args.flood_seconds, args.flood_slave, 16, other, fmt)
@@ -520,8 +543,10 @@ def main() -> None:
             r = bench_teleop(arch, nodes, args.duration)
             runs.append(r)
             lat = r["latency_us"]
-            print(f"{arch:8s} {nodes:3d}x{nodes:<3d} latency median {lat['median']:7.1f} us, "
-                  f"p99 {lat['p99']:7.1f} us; real time x{r['real_time_factor']:.2f}")  # fmt: skip
+            print(
+                f"{arch:8s} {nodes:3d}x{nodes:<3d} latency median {lat['median']:7.1f} us, "
+                f"p99 {lat['p99']:7.1f} us; real time x{r['real_time_factor']:.2f}"
+            )
     goal = [r for r in runs if r["grid"] == [32, 32]]
     result = {
         "benchmark": "bench_teleop",

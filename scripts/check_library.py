@@ -46,10 +46,12 @@ def main(argv: list[str] | None = None, data: Path = DATA) -> int:
         changed += 1
         sys.stdout.writelines(
             difflib.unified_diff(
-                old.splitlines(keepends=True), new.splitlines(keepends=True),
-                f"{path.name} (stored)", f"{path.name} (checked)",
+                old.splitlines(keepends=True),
+                new.splitlines(keepends=True),
+                f"{path.name} (stored)",
+                f"{path.name} (checked)",
             )
-        )  # fmt: skip
+        )
         if args.update:
             path.write_text(new)
     if not changed:

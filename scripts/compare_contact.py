@@ -24,8 +24,11 @@ from tissuesim.scene import SceneSpec
 from tissuesim.tissue import GridSpec
 
 OUT = Path(__file__).resolve().parent / "results" / "compare_contact.json"
-INDENTERS = {"flat": Indenter("flat", 0.03), "wedge": Indenter("wedge", 0.03),
-             "sphere": Indenter("sphere", 0.005)}  # fmt: skip
+INDENTERS = {
+    "flat": Indenter("flat", 0.03),
+    "wedge": Indenter("wedge", 0.03),
+    "sphere": Indenter("sphere", 0.005),
+}
 
 
 def case(kind: str, lateral: float, n: int, depth: float, hold: float) -> dict:
@@ -41,12 +44,15 @@ def case(kind: str, lateral: float, n: int, depth: float, hold: float) -> dict:
     on = a.t >= history.knots_t[1] + 0.1
     diff = np.abs(a["force_N"] - np.interp(a.t, b.t, b["force_N"]))
     return {
-        "indenter": kind, "lateral_N_per_m": lateral, "grid": n, "peak_force_N": peak,
+        "indenter": kind,
+        "lateral_N_per_m": lateral,
+        "grid": n,
+        "peak_force_N": peak,
         "hold_difference_of_peak": float(diff[on].max() / peak),
         "run_difference_of_peak": float(diff.max() / peak),
         "us_per_step": {c: 1e6 * float(np.median(r.step_seconds)) for c, r in runs.items()},
         "curves": {c: (r.t, r["force_N"]) for c, r in runs.items()},
-    }  # fmt: skip
+    }
 
 
 def main() -> None:

@@ -58,8 +58,13 @@ def main() -> None:
     length = NX * cell
     wedge = Indenter("wedge", 0.03)
 
-    result = {"script": "compare_wedge", "rate_m_s": RATE, "cell_m": cell, "nodes_across": ny,
-              "contact": args.contact}  # fmt: skip
+    result = {
+        "script": "compare_wedge",
+        "rate_m_s": RATE,
+        "cell_m": cell,
+        "nodes_across": ny,
+        "contact": args.contact,
+    }
     f_quad, d_quad = prescribed_shape.line_force(
         specific, history, prescribed_shape.quadratic_profile(RHO), cell, ny, length
     )

@@ -47,21 +47,66 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 WORK = Path(tempfile.gettempdir()) / "tissuesim-mutate"
 
-BINOPS = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
-          ast.Pow: ast.Mult, ast.FloorDiv: ast.Div, ast.Mod: ast.FloorDiv,
-          ast.BitAnd: ast.BitOr, ast.BitOr: ast.BitAnd, ast.LShift: ast.RShift,
-          ast.RShift: ast.LShift}  # fmt: skip
-SYMBOL = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**",
-          ast.FloorDiv: "//", ast.Mod: "%", ast.BitAnd: "&", ast.BitOr: "|",
-          ast.LShift: "<<", ast.RShift: ">>", ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">",
-          ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!=", ast.Is: "is", ast.IsNot: "is not",
-          ast.In: "in", ast.NotIn: "not in", ast.And: "and", ast.Or: "or"}  # fmt: skip
-COMPARES = {ast.Lt: (ast.LtE, ast.GtE), ast.LtE: (ast.Lt, ast.Gt), ast.Gt: (ast.GtE, ast.LtE),
-            ast.GtE: (ast.Gt, ast.Lt), ast.Eq: (ast.NotEq,), ast.NotEq: (ast.Eq,),
-            ast.Is: (ast.IsNot,), ast.IsNot: (ast.Is,), ast.In: (ast.NotIn,),
-            ast.NotIn: (ast.In,)}  # fmt: skip
-CALLS = {"max": "min", "min": "max", "maximum": "minimum", "minimum": "maximum",
-         "floor": "ceil", "ceil": "floor", "any": "all", "all": "any"}  # fmt: skip
+BINOPS = {
+    ast.Add: ast.Sub,
+    ast.Sub: ast.Add,
+    ast.Mult: ast.Div,
+    ast.Div: ast.Mult,
+    ast.Pow: ast.Mult,
+    ast.FloorDiv: ast.Div,
+    ast.Mod: ast.FloorDiv,
+    ast.BitAnd: ast.BitOr,
+    ast.BitOr: ast.BitAnd,
+    ast.LShift: ast.RShift,
+    ast.RShift: ast.LShift,
+}
+SYMBOL = {
+    ast.Add: "+",
+    ast.Sub: "-",
+    ast.Mult: "*",
+    ast.Div: "/",
+    ast.Pow: "**",
+    ast.FloorDiv: "//",
+    ast.Mod: "%",
+    ast.BitAnd: "&",
+    ast.BitOr: "|",
+    ast.LShift: "<<",
+    ast.RShift: ">>",
+    ast.Lt: "<",
+    ast.LtE: "<=",
+    ast.Gt: ">",
+    ast.GtE: ">=",
+    ast.Eq: "==",
+    ast.NotEq: "!=",
+    ast.Is: "is",
+    ast.IsNot: "is not",
+    ast.In: "in",
+    ast.NotIn: "not in",
+    ast.And: "and",
+    ast.Or: "or",
+}
+COMPARES = {
+    ast.Lt: (ast.LtE, ast.GtE),
+    ast.LtE: (ast.Lt, ast.Gt),
+    ast.Gt: (ast.GtE, ast.LtE),
+    ast.GtE: (ast.Gt, ast.Lt),
+    ast.Eq: (ast.NotEq,),
+    ast.NotEq: (ast.Eq,),
+    ast.Is: (ast.IsNot,),
+    ast.IsNot: (ast.Is,),
+    ast.In: (ast.NotIn,),
+    ast.NotIn: (ast.In,),
+}
+CALLS = {
+    "max": "min",
+    "min": "max",
+    "maximum": "minimum",
+    "minimum": "maximum",
+    "floor": "ceil",
+    "ceil": "floor",
+    "any": "all",
+    "all": "any",
+}
 SKIP_KEYWORDS = {"cache", "inline", "strict"}
 COMMUTATIVE = {"max", "min", "maximum", "minimum", "hypot"}
 
@@ -98,8 +143,10 @@ class _Finder(ast.NodeVisitor):
         return self._starts[line - 1] + len(text)
 
     def span(self, node) -> tuple[int, int]:
-        return (self.offset(node.lineno, node.col_offset),
-                self.offset(node.end_lineno, node.end_col_offset))  # fmt: skip
+        return (
+            self.offset(node.lineno, node.col_offset),
+            self.offset(node.end_lineno, node.end_col_offset),
+        )
 
     def text(self, node) -> str:
         a, b = self.span(node)
@@ -110,8 +157,9 @@ class _Finder(ast.NodeVisitor):
         if before == after:
             return
         ident = f"L{node.lineno}C{node.col_offset}-{kind}"
-        self.mutants.append(Mutant(ident, self._function[-1], node.lineno, before, after,
-                                   start, end))  # fmt: skip
+        self.mutants.append(
+            Mutant(ident, self._function[-1], node.lineno, before, after, start, end)
+        )
 
     def operator_between(self, node, left, right, symbol: str, kind: str, new: str) -> None:
         """Replace the operator token between two operands (the gap holds only it)."""
@@ -121,9 +169,17 @@ class _Finder(ast.NodeVisitor):
         if i < 0 or re.sub(r"[\s()\\]", "", gap) != symbol.replace(" ", ""):
             return  # an unusual layout (a comment in the gap): leave it alone
         start, end = a + i, a + i + len(symbol)
-        self.mutants.append(Mutant(f"L{node.lineno}C{node.col_offset}-{kind}",
-                                   self._function[-1], node.lineno, symbol, new, start,
-                                   end))  # fmt: skip
+        self.mutants.append(
+            Mutant(
+                f"L{node.lineno}C{node.col_offset}-{kind}",
+                self._function[-1],
+                node.lineno,
+                symbol,
+                new,
+                start,
+                end,
+            )
+        )
 
     # ---------------------------------------------------------- structure
     def _scalar_helpers(self) -> set[str]:
@@ -211,25 +267,35 @@ class _Finder(ast.NodeVisitor):
             gap = self.source[a:b]
             i = gap.find(sym)
             if i >= 0:
-                self.mutants.append(Mutant(f"L{node.lineno}C{node.col_offset}-augop",
-                                           self._function[-1], node.lineno, sym, nsym, a + i,
-                                           a + i + len(sym)))  # fmt: skip
+                self.mutants.append(
+                    Mutant(
+                        f"L{node.lineno}C{node.col_offset}-augop",
+                        self._function[-1],
+                        node.lineno,
+                        sym,
+                        nsym,
+                        a + i,
+                        a + i + len(sym),
+                    )
+                )
         self.generic_visit(node)
 
     # -------------------------------------------------------- expressions
     def visit_BinOp(self, node):
         new = BINOPS.get(type(node.op))
         if new is not None:
-            self.operator_between(node, node.left, node.right, SYMBOL[type(node.op)], "binop",
-                                  SYMBOL[new])  # fmt: skip
+            self.operator_between(
+                node, node.left, node.right, SYMBOL[type(node.op)], "binop", SYMBOL[new]
+            )
         self.generic_visit(node)
 
     def visit_Compare(self, node):
         operands = [node.left, *node.comparators]
         for k, op in enumerate(node.ops):
             for m, new in enumerate(COMPARES.get(type(op), ())):
-                self.operator_between(node, operands[k], operands[k + 1], SYMBOL[type(op)],
-                                      f"cmp{k}.{m}", SYMBOL[new])  # fmt: skip
+                self.operator_between(
+                    node, operands[k], operands[k + 1], SYMBOL[type(op)], f"cmp{k}.{m}", SYMBOL[new]
+                )
         self.generic_visit(node)
 
     def visit_BoolOp(self, node):
@@ -306,8 +372,13 @@ def apply(source: str, m: Mutant) -> str:
 
 # ---------------------------------------------------------------- the copy
 def _tree_files() -> list[str]:
-    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"],
-                         cwd=ROOT, check=True, capture_output=True, text=True)  # fmt: skip
+    out = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return [f for f in out.stdout.splitlines() if (ROOT / f).is_file()]
 
 
@@ -341,12 +412,25 @@ def write(path: Path, data: bytes) -> None:
 
 def run_tests(work: Path, pytest_args: list[str], timeout: float) -> tuple[str, float, str]:
     env = dict(os.environ, PYTHONPATH=str(work), OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-o",
-           "addopts=", "-rf", "--no-header", *pytest_args]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "pytest",
+        "-x",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "-o",
+        "addopts=",
+        "-rf",
+        "--no-header",
+        *pytest_args,
+    ]
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True,
-                              timeout=timeout)  # fmt: skip
+        proc = subprocess.run(
+            cmd, cwd=work, env=env, capture_output=True, text=True, timeout=timeout
+        )
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - t0, ""
     seconds = time.perf_counter() - t0
@@ -407,13 +491,24 @@ def cmd_run(args) -> int:
                 write(target, apply(source, m).encode())
                 status, seconds, detail = run_tests(work, args.pytest, timeout)
                 write(target, original)
-                row = {"module": str(module), "id": m.ident, "function": m.function,
-                       "line": m.line, "before": m.before, "after": m.after, "status": status,
-                       "seconds": round(seconds, 1), "detail": detail}  # fmt: skip
+                row = {
+                    "module": str(module),
+                    "id": m.ident,
+                    "function": m.function,
+                    "line": m.line,
+                    "before": m.before,
+                    "after": m.after,
+                    "status": status,
+                    "seconds": round(seconds, 1),
+                    "detail": detail,
+                }
                 log.write(json.dumps(row) + "\n")
                 log.flush()
-                print(f"[{k}/{len(chosen)}] {status:8s} {seconds:5.1f}s {m.function} {m.ident} "
-                      f"{m.before!r} -> {m.after!r} {detail}", flush=True)  # fmt: skip
+                print(
+                    f"[{k}/{len(chosen)}] {status:8s} {seconds:5.1f}s {m.function} {m.ident} "
+                    f"{m.before!r} -> {m.after!r} {detail}",
+                    flush=True,
+                )
     finally:
         write(target, original)
     return 0
@@ -446,16 +541,19 @@ def cmd_show(args) -> int:
 
 
 def cmd_report(args) -> int:
-    rows = [json.loads(line) for f in args.results for line in Path(f).read_text().splitlines()
-            if line]  # fmt: skip
+    rows = [
+        json.loads(line) for f in args.results for line in Path(f).read_text().splitlines() if line
+    ]
     latest = {(r["module"], r["id"]): r for r in rows}  # a re-run replaces a result
     by_module: dict[str, list] = {}
     for r in latest.values():
         by_module.setdefault(r["module"], []).append(r)
     for module, rs in by_module.items():
         killed = sum(r["status"] != "survived" for r in rs)
-        print(f"{module}: {len(rs)} mutants, {killed} killed, {len(rs) - killed} survived "
-              f"({100 * killed / len(rs):.1f} %)")  # fmt: skip
+        print(
+            f"{module}: {len(rs)} mutants, {killed} killed, {len(rs) - killed} survived "
+            f"({100 * killed / len(rs):.1f} %)"
+        )
         for r in rs:
             if r["status"] == "survived":
                 print(f"    {r['id']:22s} {r['function']:22s} {r['before']!r} -> {r['after']!r}")

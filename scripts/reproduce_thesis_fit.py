@@ -82,7 +82,7 @@ def main() -> None:
                 "k1_factor": float(a),
                 "b1_factor": float(c),
                 "rmse_N": float(np.sqrt(np.mean(sol.fun**2))),
-            },  # fmt: skip
+            },
             "thesis_factors_2_1.9_rmse_N": float(np.sqrt(np.mean(thesis_scaled**2))),
         }
     result = {
@@ -101,7 +101,7 @@ def main() -> None:
             "ramp_driven_rmse_N": 0.5022,
             "refit_rmse_N": 0.0322,
             "refit_factors": [2.0, 1.9],
-        },  # fmt: skip
+        },
         "note": "RMSEs are against the ideal-step curve of the published set (Leong's data are "
         "not available); the thesis's are against the data, which that curve matched to 0.0329 N",
     }

@@ -31,12 +31,14 @@ def dh_fk(q: np.ndarray) -> list[np.ndarray]:
         th, dd = (theta, d + qi + offset) if prismatic else (theta + qi + offset, d)
         ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(th), np.sin(th)
         # Craig: Rx(alpha) Tx(a) Rz(theta) Tz(d)
-        A = np.array([
-            [ct, -st, 0, a],
-            [st * ca, ct * ca, -sa, -sa * dd],
-            [st * sa, ct * sa, ca, ca * dd],
-            [0, 0, 0, 1],
-        ])  # fmt: skip
+        A = np.array(
+            [
+                [ct, -st, 0, a],
+                [st * ca, ct * ca, -sa, -sa * dd],
+                [st * sa, ct * sa, ca, ca * dd],
+                [0, 0, 0, 1],
+            ]
+        )
         T = T @ A
         frames.append(T)
     return frames
@@ -57,8 +59,11 @@ def random_q(psm_arm):
 
 
 def test_committed_files_equal_the_generator():
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_psm.py"), "--check"],
-                          capture_output=True, text=True)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "generate_psm.py"), "--check"],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
 
 
@@ -106,8 +111,10 @@ def test_shaft_passes_through_the_rcm(psm_arm, random_q):
         rcm = data.site_xpos[model.site("rcm").id]
         lines = [(data.xanchor[j] - rcm, data.xaxis[j]) for j in joints]
         pin.forwardKinematics(psm_arm.model, psm_arm.data, np.asarray(q))
-        lines += [(psm_arm.data.oMi[j].translation, psm_arm.data.oMi[j].rotation[:, 2])
-                  for j in pin_joints]  # fmt: skip
+        lines += [
+            (psm_arm.data.oMi[j].translation, psm_arm.data.oMi[j].rotation[:, 2])
+            for j in pin_joints
+        ]
         for p, u in lines:  # distance of the RCM to the axis through p along u
             worst = max(worst, np.linalg.norm(p - (p @ u) * u))
     assert worst <= 1e-14  # [m] achieved 9.6e-16

@@ -52,8 +52,21 @@ def test_specific_entry_uses_area(tmp_path, capsys):
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     common = ["--hold", "1s", "--no-plot"]
     assert main(["simulate", "--tissue", "beef-liver-nonlinear", "--out", str(a), *common]) == 0
-    assert main(["simulate", "--tissue", "beef-liver-nonlinear-specific", "--area", "400mm2",
-                 "--out", str(b), *common]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "simulate",
+                "--tissue",
+                "beef-liver-nonlinear-specific",
+                "--area",
+                "400mm2",
+                "--out",
+                str(b),
+                *common,
+            ]
+        )
+        == 0
+    )
     fa, fb = read_si_curve(a).f, read_si_curve(b).f
     assert np.allclose(fa, fb, rtol=2e-3)  # Table 4.6 is Table 4.4 / 4e-4 m^2 to print precision
 
@@ -99,8 +112,23 @@ def test_bad_history_files(content, tmp_path, capsys):
 
 def test_cycle_hold_is_a_dwell_at_depth(tmp_path, capsys):
     out = tmp_path / "c.csv"
-    argv = ["simulate", "--protocol", "cycle", "--cycles", "2", "--rate", "240mm/min",
-            "--hold", "0.5s", "--dt", "10ms", "--out", str(out), "--no-plot", "--json"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--protocol",
+        "cycle",
+        "--cycles",
+        "2",
+        "--rate",
+        "240mm/min",
+        "--hold",
+        "0.5s",
+        "--dt",
+        "10ms",
+        "--out",
+        str(out),
+        "--no-plot",
+        "--json",
+    ]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     # 2 x (1 s down, 0.5 s held, 1 s up) + 0.5 s at rest
@@ -112,16 +140,40 @@ def test_cycle_hold_is_a_dwell_at_depth(tmp_path, capsys):
 
 def test_param_overrides_an_explicit_tissue_and_says_so(tmp_path, capsys):
     out = tmp_path / "o.csv"
-    argv = ["simulate", "--tissue", "beef-liver-linear", "--param", "k0=9.72N/m", "--hold",
-            "1s", "--out", str(out), "--no-plot", "--json"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--tissue",
+        "beef-liver-linear",
+        "--param",
+        "k0=9.72N/m",
+        "--hold",
+        "1s",
+        "--out",
+        str(out),
+        "--no-plot",
+        "--json",
+    ]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["params"]["k0"] == 9.72 and summary["overridden_params"] == ["k0"]
     assert "k0 set on the command line" in summary["source"]
     # only k0 changed: the force rises by the extra spring alone, dk0 * x
     base = tmp_path / "b.csv"
-    assert main(["simulate", "--tissue", "beef-liver-linear", "--hold", "1s", "--out",
-                 str(base), "--no-plot"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "simulate",
+                "--tissue",
+                "beef-liver-linear",
+                "--hold",
+                "1s",
+                "--out",
+                str(base),
+                "--no-plot",
+            ]
+        )
+        == 0
+    )
     df = read_si_curve(out).f - read_si_curve(base).f
     x = read_si_curve(base).x
     assert np.allclose(df, (9.72 - 4.86) * x, rtol=1e-9, atol=1e-12)
@@ -146,8 +198,18 @@ def test_simulate_reads_the_depth_history_of_a_testing_machine_export(tmp_path, 
     is a depth history too: its times and depths, converted to SI, are simulated."""
     out = tmp_path / "o.csv"
     export = ECOFLEX / "EF30_0T_A2.csv"
-    argv = ["simulate", "--tissue", "beef-liver-nonlinear", "--protocol", "file", "--file",
-            str(export), "--out", str(out), "--no-plot"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--tissue",
+        "beef-liver-nonlinear",
+        "--protocol",
+        "file",
+        "--file",
+        str(export),
+        "--out",
+        str(out),
+        "--no-plot",
+    ]
     assert main(argv) == 0
     sim, meas = read_si_curve(out), io.read_curve(export)
     assert np.array_equal(sim.t, meas.t) and np.array_equal(sim.x, meas.x)  # 58 rows, 3.8 mm
@@ -160,10 +222,18 @@ def test_simulate_reads_the_depth_history_of_a_testing_machine_export(tmp_path, 
 
 
 def test_json_helper_writes_null_for_what_json_cannot_hold():
-    obj = {"a": math.inf, "b": [np.float64("nan"), np.int64(3)], "c": np.array([1.0, -math.inf]),
-           "d": (np.bool_(True), 0.5)}  # fmt: skip
-    assert strict(io.dumps_json(obj)) == {"a": None, "b": [None, 3], "c": [1.0, None],
-                                          "d": [True, 0.5]}  # fmt: skip
+    obj = {
+        "a": math.inf,
+        "b": [np.float64("nan"), np.int64(3)],
+        "c": np.array([1.0, -math.inf]),
+        "d": (np.bool_(True), 0.5),
+    }
+    assert strict(io.dumps_json(obj)) == {
+        "a": None,
+        "b": [None, 3],
+        "c": [1.0, None],
+        "d": [True, 0.5],
+    }
 
 
 @pytest.mark.parametrize(
@@ -172,15 +242,41 @@ def test_json_helper_writes_null_for_what_json_cannot_hold():
         ["simulate", "--hold", "1s", "--dt", "10ms", "--no-plot", "--out", "s.csv"],
         # Kelvin on the 3.8 mm ramp: every parameter on a flat direction, standard errors
         # infinite (written as Infinity before)
-        ["fit", "--model", "kelvin", "--curve", str(ECOFLEX / "EF30_0T_A1.csv"), "--starts",
-         "1", "--area", "1963.5mm2"],
-        ["fit", "--model", "kelvin", "--curve", str(ECOFLEX / "EF30_0T_A1.csv"), "--starts",
-         "1", "--posterior", "--steps", "20"],
-        ["compare", "--tissue", "beef-liver-nonlinear", "--curve",
-         str(ECOFLEX / "EF30_0T_A2.csv"), "--rmse", "1%"],
+        [
+            "fit",
+            "--model",
+            "kelvin",
+            "--curve",
+            str(ECOFLEX / "EF30_0T_A1.csv"),
+            "--starts",
+            "1",
+            "--area",
+            "1963.5mm2",
+        ],
+        [
+            "fit",
+            "--model",
+            "kelvin",
+            "--curve",
+            str(ECOFLEX / "EF30_0T_A1.csv"),
+            "--starts",
+            "1",
+            "--posterior",
+            "--steps",
+            "20",
+        ],
+        [
+            "compare",
+            "--tissue",
+            "beef-liver-nonlinear",
+            "--curve",
+            str(ECOFLEX / "EF30_0T_A2.csv"),
+            "--rmse",
+            "1%",
+        ],
     ],
     ids=["simulate", "fit", "fit-posterior", "compare"],
-)  # fmt: skip
+)
 def test_every_json_output_is_strict_json(argv, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     code = main([*argv, "--json"])
@@ -189,8 +285,10 @@ def test_every_json_output_is_strict_json(argv, tmp_path, monkeypatch, capsys):
     if argv[0] == "fit":
         res = report["results"][0]
         # a missing value is null, and the reason stands beside it
-        assert set(res["std_errors_missing"]) == {
-            n for n, v in res["std_errors"].items() if v is None
-        } == {"k0", "k1", "b1"}  # fmt: skip
+        assert (
+            set(res["std_errors_missing"])
+            == {n for n, v in res["std_errors"].items() if v is None}
+            == {"k0", "k1", "b1"}
+        )
         assert "flat" in res["std_errors_missing"]["k0"]
         assert res["param_units"] == {"k0": "N/m", "k1": "N/m", "b1": "Ns/m"}

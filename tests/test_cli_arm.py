@@ -31,8 +31,19 @@ def test_ik_json_reaches_the_target(capsys):
 
 def test_scene_export_loads_in_mujoco(tmp_path, capsys):
     path = tmp_path / "scene.xml"
-    argv = ["scene", "--export", str(path), "--arm", "ur5", "--indenter", "sphere",
-            "--indenter-size", "4mm", "--patch", "30mm"]  # fmt: skip
+    argv = [
+        "scene",
+        "--export",
+        str(path),
+        "--arm",
+        "ur5",
+        "--indenter",
+        "sphere",
+        "--indenter-size",
+        "4mm",
+        "--patch",
+        "30mm",
+    ]
     assert main(argv) == 0
     model = mujoco.MjModel.from_xml_path(str(path))
     assert model.geom("ur5/indenter/face").size[0] == pytest.approx(0.004)

@@ -32,8 +32,18 @@ def strict(text: str):
 def ef30(tmp_path, capsys):
     """Ecoflex 00-30 specimen A1 fitted (one start) and saved as 'ef30' into the test's
     private library (conftest's TISSUESIM_LIBRARY); the fit's JSON report."""
-    argv = ["fit", "--curve", str(DATA / "EF30_0T_A1.csv"), "--area", "1963.5mm2",
-            "--starts", "1", "--save-tissue", "ef30", "--json"]  # fmt: skip
+    argv = [
+        "fit",
+        "--curve",
+        str(DATA / "EF30_0T_A1.csv"),
+        "--area",
+        "1963.5mm2",
+        "--starts",
+        "1",
+        "--save-tissue",
+        "ef30",
+        "--json",
+    ]
     assert main(argv) == 0
     return strict(capsys.readouterr().out)
 
@@ -62,8 +72,18 @@ def test_the_same_grade_passes_and_the_other_fails(ef30, tmp_path, capsys):
 
 def test_errors_equal_numpy_on_the_written_csv(ef30, tmp_path, capsys):
     csv, png = tmp_path / "c.csv", tmp_path / "c.png"
-    argv = ["--curve", str(DATA / "EF10_0T_A2.csv"), "--area", "1963.5mm2", "--csv", str(csv),
-            "--plot", str(png), "--json", *BOUNDS]  # fmt: skip
+    argv = [
+        "--curve",
+        str(DATA / "EF10_0T_A2.csv"),
+        "--area",
+        "1963.5mm2",
+        "--csv",
+        str(csv),
+        "--plot",
+        str(png),
+        "--json",
+        *BOUNDS,
+    ]
     code, out, _ = compare(capsys, *argv)
     assert code == 1
     s = strict(out)
@@ -80,8 +100,13 @@ def test_errors_equal_numpy_on_the_written_csv(ef30, tmp_path, capsys):
         s["rmse_N"] / peak, rel=1e-12
     )
     i = int(np.argmax(np.abs(sim - meas)))
-    assert s["worst_sample"] == {"index": i, "time_s": t[i], "depth_m": x[i],
-                                 "measured_N": meas[i], "simulated_N": sim[i]}  # fmt: skip
+    assert s["worst_sample"] == {
+        "index": i,
+        "time_s": t[i],
+        "depth_m": x[i],
+        "measured_N": meas[i],
+        "simulated_N": sim[i],
+    }
     assert s["passed"] is False and len(s["exceeded"]) == 2 and s["area_m2"] == 1963.5e-6
     assert png.stat().st_size > 10_000
 

@@ -41,16 +41,25 @@ BAD = [
     ("tissue-unknown", ["simulate", "--tissue", "pork"], "unknown tissue 'pork'"),
     ("model-unknown", ["simulate", "--model", "burgers"], "unknown model"),
     ("model-missing-param", ["simulate", *KELVIN[:6]], "'b1': missing"),
-    ("model-negative-param", ["simulate", *KELVIN[:2], "--param", "k0=-1N/m", *KELVIN[4:]],
-     "'k0': must be > 0"),
+    (
+        "model-negative-param",
+        ["simulate", *KELVIN[:2], "--param", "k0=-1N/m", *KELVIN[4:]],
+        "'k0': must be > 0",
+    ),
     ("param-nan", ["simulate", "--model", "kelvin", "--param", "k0=nanN/m"], "k0"),
     ("param-without-model", ["simulate", "--param", "k1=1N/m"], "--param needs --model"),
     ("param-no-equals", ["simulate", "--tissue", "beef-liver-A", "--param", "k1"], "NAME=VALUE"),
     ("param-unknown-name", ["simulate", *KELVIN, "--param", "zeta=1N/m"], "unknown quantity"),
-    ("param-wrong-unit", ["simulate", "--model", "kelvin", "--param", "k0=1Ns/m"],
-     "not a stiffness"),
-    ("param-overflow", ["simulate", "--tissue", "beef-liver-nonlinear", "--param", "kappa0=1e6/m"],
-     "outside the model's validity"),
+    (
+        "param-wrong-unit",
+        ["simulate", "--model", "kelvin", "--param", "k0=1Ns/m"],
+        "not a stiffness",
+    ),
+    (
+        "param-overflow",
+        ["simulate", "--tissue", "beef-liver-nonlinear", "--param", "kappa0=1e6/m"],
+        "outside the model's validity",
+    ),
     ("model-and-tissue", ["simulate", *KELVIN, "--tissue", "beef-liver-A"], "either --tissue"),
     ("model-with-area", ["simulate", *KELVIN, "--area", "400mm2"], "--area applies"),
     ("model-with-force", ["simulate", *KELVIN, "--force"], "--force applies"),
@@ -81,17 +90,26 @@ BAD = [
     ("file-without-protocol", ["simulate", "--file", "h.csv"], "only with --protocol file"),
     ("file-missing", ["simulate", "--protocol", "file", "--file", "missing.csv"], "no such file"),
     ("file-bad", ["simulate", "--protocol", "file", "--file", "bad.csv"], "not a number"),
-    ("file-with-dt", ["simulate", "--protocol", "file", "--file", "h.csv", "--dt", "1ms"],
-     "no effect"),
-    ("file-deeper-than-tissue", ["simulate", "--protocol", "file", "--file", "deep.csv"],
-     "thickness"),
+    (
+        "file-with-dt",
+        ["simulate", "--protocol", "file", "--file", "h.csv", "--dt", "1ms"],
+        "no effect",
+    ),
+    (
+        "file-deeper-than-tissue",
+        ["simulate", "--protocol", "file", "--file", "deep.csv"],
+        "thickness",
+    ),
     # ------------------------------------------ simulate: measured range, size
     ("depth-outside-range", ["simulate", "--depth", "6mm"], "use --force"),
     ("depth-beyond-thickness", ["simulate", "--depth", "40mm", "--force"], "thickness"),
     ("rate-outside-range", ["simulate", "--rate", "10m/s"], "use --force"),
     ("hold-outside-range", ["simulate", "--hold", "1e9s"], "use --force"),
-    ("step-not-measured", ["simulate", "--tissue", "beef-liver-nonlinear-rampstep",
-                           "--protocol", "step"], "ideal step"),
+    (
+        "step-not-measured",
+        ["simulate", "--tissue", "beef-liver-nonlinear-rampstep", "--protocol", "step"],
+        "ideal step",
+    ),
     ("default-hold-outside-range", ["simulate", "--tissue", "phase2-2"], "hold 60 s"),
     ("samples-hold", ["simulate", "--hold", "1e9s", "--force"], "samples"),
     ("samples-dt", ["simulate", "--dt", "1us", "--hold", "100s"], "samples"),
@@ -107,10 +125,16 @@ BAD = [
     ("plot-empty", ["simulate", "--plot", ""], "must not be empty"),
     ("out-socket", ["simulate", "--out", "sock"], "special file"),
     ("out-broken-link", ["simulate", "--out", "dangling"], "broken symbolic link"),
-    ("out-and-plot-same-file", ["simulate", "--out", "same.png", "--plot", "same.png"],
-     "both name"),
-    ("out-is-the-input", ["simulate", "--protocol", "file", "--file", "h.csv", "--out", "h.csv"],
-     "also an input"),
+    (
+        "out-and-plot-same-file",
+        ["simulate", "--out", "same.png", "--plot", "same.png"],
+        "both name",
+    ),
+    (
+        "out-is-the-input",
+        ["simulate", "--protocol", "file", "--file", "h.csv", "--out", "h.csv"],
+        "also an input",
+    ),
     ("existing-output-kept", ["simulate", "--out", "keep.csv", "--depth", "-4mm"], "--depth"),
     ("default-folder-not-left", ["simulate", "--tissue", "pork"], "unknown tissue"),
     ("rerun-suffix", ["simulate", "--rerun", "save:x.txt"], "must end in .rrd"),
@@ -124,12 +148,18 @@ BAD = [
     ("palpate-depth-range", ["palpate", *MOCAP, "--depth", "6mm"], "use --force"),
     ("palpate-rate-range", ["palpate", *MOCAP, "--rate", "100mm/s"], "use --force"),
     ("palpate-samples", ["palpate", *MOCAP, "--hold", "1e9s", "--force"], "samples"),
-    ("palpate-frames", ["palpate", "--arm", "mocap", "--grid", "256", "--hold", "100s"],
-     "--rerun-every"),
+    (
+        "palpate-frames",
+        ["palpate", "--arm", "mocap", "--grid", "256", "--hold", "100s"],
+        "--rerun-every",
+    ),
     ("palpate-rerun-every-zero", ["palpate", *MOCAP, "--rerun-every", "0"], "must be >= 1"),
     ("palpate-rerun-every-negative", ["palpate", *MOCAP, "--rerun-every", "-3"], "must be >= 1"),
-    ("palpate-rerun-every-off", ["palpate", *MOCAP, "--rerun", "off", "--rerun-every", "5"],
-     "no effect"),
+    (
+        "palpate-rerun-every-off",
+        ["palpate", *MOCAP, "--rerun", "off", "--rerun-every", "5"],
+        "no effect",
+    ),
     ("palpate-grid-zero", ["palpate", "--arm", "mocap", "--grid", "0"], "grid"),
     ("palpate-grid-huge", ["palpate", "--arm", "mocap", "--grid", "1000"], "grid"),
     ("palpate-cell-negative", ["palpate", *MOCAP, "--cell", "-1mm"], "cell size"),
@@ -139,27 +169,44 @@ BAD = [
     ("palpate-unusable", ["palpate", *MOCAP, "--tissue", "phase1-E-chicken-liver"], "unusable"),
     ("palpate-step", ["palpate", *MOCAP, "--protocol", "step"], "invalid choice"),
     ("palpate-arm-unknown", ["palpate", "--arm", "kuka"], "invalid choice"),
-    ("palpate-file-offset", ["palpate", *MOCAP, "--protocol", "file", "--file", "offset.csv"],
-     "starts at the surface"),
-    ("palpate-no-plot-and-plot", ["palpate", *MOCAP, "--no-plot", "--plot", "p.png"],
-     "contradict"),
-    ("palpate-rerun-missing-folder", ["palpate", *MOCAP, "--rerun", "save:/nonexistent/x.rrd"],
-     "does not exist"),
+    (
+        "palpate-file-offset",
+        ["palpate", *MOCAP, "--protocol", "file", "--file", "offset.csv"],
+        "starts at the surface",
+    ),
+    ("palpate-no-plot-and-plot", ["palpate", *MOCAP, "--no-plot", "--plot", "p.png"], "contradict"),
+    (
+        "palpate-rerun-missing-folder",
+        ["palpate", *MOCAP, "--rerun", "save:/nonexistent/x.rrd"],
+        "does not exist",
+    ),
     ("palpate-out-folder", ["palpate", *MOCAP, "--out", "folder"], "is a folder"),
     ("palpate-map-missing", ["palpate", *MOCAP, "--tissue-map", "missing.toml"], "no such file"),
     ("palpate-map-not-toml", ["palpate", *MOCAP, "--tissue-map", "h.csv"], "not a valid TOML"),
-    ("palpate-map-and-tissue", ["palpate", *MOCAP, "--tissue-map", "liver-metastasis",
-                                "--tissue", "beef-liver-A"], "not both"),
-    ("palpate-map-is-the-out", ["palpate", *MOCAP, "--tissue-map", "h.csv", "--out", "h.csv"],
-     "not a valid TOML"),
+    (
+        "palpate-map-and-tissue",
+        ["palpate", *MOCAP, "--tissue-map", "liver-metastasis", "--tissue", "beef-liver-A"],
+        "not both",
+    ),
+    (
+        "palpate-map-is-the-out",
+        ["palpate", *MOCAP, "--tissue-map", "h.csv", "--out", "h.csv"],
+        "not a valid TOML",
+    ),
     # ----------------------------------------------------------------- scan
     ("scan-points-zero", ["scan", *SCAN, "--points", "0"], "--points"),
     ("scan-points-text", ["scan", *SCAN, "--points", "nine"], "--points"),
-    ("scan-depth-and-force", ["scan", *SCAN, "--depth", "3mm", "--target-force", "4mN"],
-     "either --depth or --target-force"),
+    (
+        "scan-depth-and-force",
+        ["scan", *SCAN, "--depth", "3mm", "--target-force", "4mN"],
+        "either --depth or --target-force",
+    ),
     ("scan-depth-beyond-sphere", ["scan", *SCAN, "--depth", "3.5mm"], "beyond its radius"),
-    ("scan-depth-range", ["scan", *SCAN, "--indenter-size", "5mm", "--depth", "4.5mm"],
-     "use --force"),
+    (
+        "scan-depth-range",
+        ["scan", *SCAN, "--indenter-size", "5mm", "--depth", "4.5mm"],
+        "use --force",
+    ),
     ("scan-depth-negative", ["scan", *SCAN, "--depth", "-3mm"], "--depth must be > 0"),
     ("scan-depth-no-unit", ["scan", *SCAN, "--depth", "3"], "no unit"),
     ("scan-hold-negative", ["scan", *SCAN, "--hold", "-1s"], "--hold must be >= 0"),
@@ -167,13 +214,19 @@ BAD = [
     ("scan-beyond-patch", ["scan", *SCAN, "--points", "20", "--spacing", "2mm"], "beyond the"),
     ("scan-max-depth-no-force", ["scan", *SCAN, "--max-depth", "2mm"], "--target-force scan"),
     ("scan-speed-raster", ["scan", *SCAN, "--speed", "5mm/s"], "sliding scan only"),
-    ("scan-force-too-strong", ["scan", *SCAN, "--mode", "sliding", "--target-force", "1N"],
-     "cannot press"),
+    (
+        "scan-force-too-strong",
+        ["scan", *SCAN, "--mode", "sliding", "--target-force", "1N"],
+        "cannot press",
+    ),
     ("scan-fit-unknown", ["scan", *SCAN, "--fit", "burgers"], "unknown model"),
     ("scan-map-missing", ["scan", *SCAN, "--tissue-map", "missing.toml"], "no such file"),
     ("scan-map-not-toml", ["scan", *SCAN, "--tissue-map", "h.csv"], "not a valid TOML"),
-    ("scan-map-and-tissue", ["scan", *SCAN, "--tissue-map", "liver-metastasis", "--tissue",
-                             "beef-liver-A"], "not both"),
+    (
+        "scan-map-and-tissue",
+        ["scan", *SCAN, "--tissue-map", "liver-metastasis", "--tissue", "beef-liver-A"],
+        "not both",
+    ),
     ("scan-unusable", ["scan", *SCAN, "--tissue", "phase1-E-chicken-liver"], "unusable"),
     ("scan-no-area", ["scan", *SCAN, "--tissue", "phase2-2"], "no reference area"),
     ("scan-samples", ["scan", *SCAN, "--hold", "1000s", "--force"], "samples"),
@@ -198,103 +251,211 @@ BAD = [
     ("fit-area-zero", ["fit", "--curve", "curve.csv", "--area", "0mm2"], "must be > 0"),
     ("fit-area-no-unit", ["fit", "--curve", "curve.csv", "--area", "400"], "no unit"),
     ("fit-save-empty", ["fit", "--curve", "curve.csv", "--save-tissue", ""], "tissue name ''"),
-    ("fit-save-bad-name", ["fit", "--curve", "curve.csv", "--save-tissue", "Bad Name"],
-     "tissue name"),
-    ("fit-save-taken", ["fit", "--curve", "curve.csv", "--save-tissue", "leong-liver"],
-     "already exists"),
+    (
+        "fit-save-bad-name",
+        ["fit", "--curve", "curve.csv", "--save-tissue", "Bad Name"],
+        "tissue name",
+    ),
+    (
+        "fit-save-taken",
+        ["fit", "--curve", "curve.csv", "--save-tissue", "leong-liver"],
+        "already exists",
+    ),
     ("fit-plot-jpg", ["fit", "--curve", "curve.csv", "--plot", "f.jpg"], "must end in .png"),
-    ("fit-plot-is-the-curve", ["fit", "--curve", "meas.png", "--plot", "meas.png"],
-     "also an input"),
-    ("fit-cost-conflict", ["fit", "--curve", "curve.csv", "--optimizer", "lsq", "--cost", "rmse"],
-     "least squares"),
-    ("fit-spawn-and-bad-curve", ["fit", "--curve", "missing.csv", "--rerun", "spawn"],
-     "no such file"),
+    (
+        "fit-plot-is-the-curve",
+        ["fit", "--curve", "meas.png", "--plot", "meas.png"],
+        "also an input",
+    ),
+    (
+        "fit-cost-conflict",
+        ["fit", "--curve", "curve.csv", "--optimizer", "lsq", "--cost", "rmse"],
+        "least squares",
+    ),
+    (
+        "fit-spawn-and-bad-curve",
+        ["fit", "--curve", "missing.csv", "--rerun", "spawn"],
+        "no such file",
+    ),
     ("fit-no-plot-option", ["fit", "--curve", "curve.csv", "--no-plot"], "unrecognized"),
-    ("fit-weighting-unknown", ["fit", "--curve", "curve.csv", "--weighting", "abs"],
-     "invalid choice"),
+    (
+        "fit-weighting-unknown",
+        ["fit", "--curve", "curve.csv", "--weighting", "abs"],
+        "invalid choice",
+    ),
     ("fit-height-no-unit", ["fit", "--curve", "curve.csv", "--height", "30"], "no unit"),
     ("fit-height-zero", ["fit", "--curve", "curve.csv", "--height", "0mm"], "must be > 0"),
-    ("fit-branches-fixed", ["fit", "--curve", "curve.csv", "--model", "kelvin", "--branches",
-                            "2"], "--branches has no effect"),
-    ("fit-branches-zero", ["fit", "--curve", "curve.csv", "--model", "qlv", "--branches", "0"],
-     "must be >= 1"),
-    ("fit-steps-without-posterior", ["fit", "--curve", "curve.csv", "--steps", "100"],
-     "only with --posterior"),
-    ("fit-corner-without-posterior", ["fit", "--curve", "curve.csv", "--corner", "c.png"],
-     "only with --posterior"),
-    ("fit-prior-unknown", ["fit", "--curve", "curve.csv", "--posterior", "--prior", "flat"],
-     "invalid choice"),
-    ("fit-walkers-one", ["fit", "--curve", "curve.csv", "--posterior", "--walkers", "1"],
-     "must be >= 2"),
-    ("fit-steps-few", ["fit", "--curve", "curve.csv", "--posterior", "--steps", "5"],
-     "must be >= 20"),
-    ("fit-corner-jpg", ["fit", "--curve", "curve.csv", "--posterior", "--corner", "c.jpg"],
-     "must end in .png"),
-    ("fit-corner-is-the-plot", ["fit", "--curve", "curve.csv", "--posterior", "--corner",
-                                "f.png", "--plot", "f.png"], "both name"),
-    ("fit-validate-one-curve", ["fit", "--curve", "curve.csv", "--validate", "loo"],
-     "at least two --curve"),
-    ("fit-validate-unknown", ["fit", "--curve", "curve.csv", "--validate", "kfold"],
-     "invalid choice"),
-    ("fit-save-qlv", ["fit", "--curve", "curve.csv", "--model", "qlv", "--save-tissue", "q"],
-     "does not map onto the tissue network"),
+    (
+        "fit-branches-fixed",
+        ["fit", "--curve", "curve.csv", "--model", "kelvin", "--branches", "2"],
+        "--branches has no effect",
+    ),
+    (
+        "fit-branches-zero",
+        ["fit", "--curve", "curve.csv", "--model", "qlv", "--branches", "0"],
+        "must be >= 1",
+    ),
+    (
+        "fit-steps-without-posterior",
+        ["fit", "--curve", "curve.csv", "--steps", "100"],
+        "only with --posterior",
+    ),
+    (
+        "fit-corner-without-posterior",
+        ["fit", "--curve", "curve.csv", "--corner", "c.png"],
+        "only with --posterior",
+    ),
+    (
+        "fit-prior-unknown",
+        ["fit", "--curve", "curve.csv", "--posterior", "--prior", "flat"],
+        "invalid choice",
+    ),
+    (
+        "fit-walkers-one",
+        ["fit", "--curve", "curve.csv", "--posterior", "--walkers", "1"],
+        "must be >= 2",
+    ),
+    (
+        "fit-steps-few",
+        ["fit", "--curve", "curve.csv", "--posterior", "--steps", "5"],
+        "must be >= 20",
+    ),
+    (
+        "fit-corner-jpg",
+        ["fit", "--curve", "curve.csv", "--posterior", "--corner", "c.jpg"],
+        "must end in .png",
+    ),
+    (
+        "fit-corner-is-the-plot",
+        ["fit", "--curve", "curve.csv", "--posterior", "--corner", "f.png", "--plot", "f.png"],
+        "both name",
+    ),
+    (
+        "fit-validate-one-curve",
+        ["fit", "--curve", "curve.csv", "--validate", "loo"],
+        "at least two --curve",
+    ),
+    (
+        "fit-validate-unknown",
+        ["fit", "--curve", "curve.csv", "--validate", "kfold"],
+        "invalid choice",
+    ),
+    (
+        "fit-save-qlv",
+        ["fit", "--curve", "curve.csv", "--model", "qlv", "--save-tissue", "q"],
+        "does not map onto the tissue network",
+    ),
     # -------------------------------------------------------------- compare
     ("compare-no-tissue", ["compare", "--curve", "curve.csv"], "required: --tissue"),
     ("compare-no-curve", ["compare", *LIVER], "required: --curve"),
-    ("compare-unknown-tissue", ["compare", "--tissue", "pork", "--curve", "curve.csv"],
-     "unknown tissue 'pork'"),
-    ("compare-unusable", ["compare", "--tissue", "phase1-E-chicken-liver", "--curve",
-                          "curve.csv"], "unusable"),
+    (
+        "compare-unknown-tissue",
+        ["compare", "--tissue", "pork", "--curve", "curve.csv"],
+        "unknown tissue 'pork'",
+    ),
+    (
+        "compare-unusable",
+        ["compare", "--tissue", "phase1-E-chicken-liver", "--curve", "curve.csv"],
+        "unusable",
+    ),
     ("compare-curve-missing", ["compare", *LIVER, "--curve", "missing.csv"], "no such file"),
     ("compare-curve-bad", ["compare", *LIVER, "--curve", "bad.csv"], "not a number"),
-    ("compare-curve-no-force", ["compare", *LIVER, "--curve", "h.csv"],
-     "missing column 'force_N'"),
-    ("compare-curve-not-a-curve", ["compare", *LIVER, "--curve", "keep.csv"],
-     "neither an SI CSV"),
+    ("compare-curve-no-force", ["compare", *LIVER, "--curve", "h.csv"], "missing column 'force_N'"),
+    ("compare-curve-not-a-curve", ["compare", *LIVER, "--curve", "keep.csv"], "neither an SI CSV"),
     ("compare-curve-zero-force", ["compare", *LIVER, "--curve", "zero.csv"], "zero everywhere"),
-    ("compare-rmse-no-unit", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "1"],
-     "no unit"),
-    ("compare-rmse-not-a-percentage", ["compare", *LIVER, "--curve", "curve.csv", "--rmse",
-                                       "one%"], "not a percentage"),
-    ("compare-rmse-zero", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "0%"],
-     "must be finite and > 0"),
-    ("compare-rmse-nan", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "nan%"],
-     "must be finite and > 0"),
-    ("compare-max-negative", ["compare", *LIVER, "--curve", "curve.csv", "--max", "-5%"],
-     "must be finite and > 0"),
-    ("compare-max-wrong-unit", ["compare", *LIVER, "--curve", "curve.csv", "--max", "5mm"],
-     "not a force unit"),
-    ("compare-area-zero", ["compare", *LIVER, "--curve", "curve.csv", "--area", "0mm2"],
-     "must be > 0"),
-    ("compare-area-not-its-own", ["compare", *LIVER, "--curve", "curve.csv", "--area",
-                                  "1963.5mm2"], "lumped values of a 400 mm2 face, not 1963.5"),
-    ("compare-area-unknown-face", ["compare", "--tissue", "phase2-2", "--curve", "curve.csv",
-                                   "--area", "400mm2"], "unknown area"),
-    ("compare-specific-no-area", ["compare", "--tissue", "beef-liver-nonlinear-specific",
-                                  "--curve", "curve.csv"], "is specific"),
+    ("compare-rmse-no-unit", ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "1"], "no unit"),
+    (
+        "compare-rmse-not-a-percentage",
+        ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "one%"],
+        "not a percentage",
+    ),
+    (
+        "compare-rmse-zero",
+        ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "0%"],
+        "must be finite and > 0",
+    ),
+    (
+        "compare-rmse-nan",
+        ["compare", *LIVER, "--curve", "curve.csv", "--rmse", "nan%"],
+        "must be finite and > 0",
+    ),
+    (
+        "compare-max-negative",
+        ["compare", *LIVER, "--curve", "curve.csv", "--max", "-5%"],
+        "must be finite and > 0",
+    ),
+    (
+        "compare-max-wrong-unit",
+        ["compare", *LIVER, "--curve", "curve.csv", "--max", "5mm"],
+        "not a force unit",
+    ),
+    (
+        "compare-area-zero",
+        ["compare", *LIVER, "--curve", "curve.csv", "--area", "0mm2"],
+        "must be > 0",
+    ),
+    (
+        "compare-area-not-its-own",
+        ["compare", *LIVER, "--curve", "curve.csv", "--area", "1963.5mm2"],
+        "lumped values of a 400 mm2 face, not 1963.5",
+    ),
+    (
+        "compare-area-unknown-face",
+        ["compare", "--tissue", "phase2-2", "--curve", "curve.csv", "--area", "400mm2"],
+        "unknown area",
+    ),
+    (
+        "compare-specific-no-area",
+        ["compare", "--tissue", "beef-liver-nonlinear-specific", "--curve", "curve.csv"],
+        "is specific",
+    ),
     ("compare-beyond-range", ["compare", *LIVER, "--curve", "deep-curve.csv"], "use --force"),
-    ("compare-csv-is-the-curve", ["compare", *LIVER, "--curve", "curve.csv", "--csv",
-                                  "curve.csv"], "also an input"),
-    ("compare-csv-folder", ["compare", *LIVER, "--curve", "curve.csv", "--csv", "folder"],
-     "is a folder"),
-    ("compare-csv-empty", ["compare", *LIVER, "--curve", "curve.csv", "--csv", ""],
-     "--csv: the file name must not be empty"),
-    ("compare-csv-and-plot", ["compare", *LIVER, "--curve", "curve.csv", "--csv", "same.png",
-                              "--plot", "same.png"], "--csv and --plot both name"),
-    ("compare-plot-jpg", ["compare", *LIVER, "--curve", "curve.csv", "--plot", "c.jpg"],
-     "must end in .png"),
-    ("compare-no-plot-option", ["compare", *LIVER, "--curve", "curve.csv", "--no-plot"],
-     "unrecognized"),
-    ("compare-rerun-suffix", ["compare", *LIVER, "--curve", "curve.csv", "--rerun",
-                              "save:c.txt"], "must end in .rrd"),
+    (
+        "compare-csv-is-the-curve",
+        ["compare", *LIVER, "--curve", "curve.csv", "--csv", "curve.csv"],
+        "also an input",
+    ),
+    (
+        "compare-csv-folder",
+        ["compare", *LIVER, "--curve", "curve.csv", "--csv", "folder"],
+        "is a folder",
+    ),
+    (
+        "compare-csv-empty",
+        ["compare", *LIVER, "--curve", "curve.csv", "--csv", ""],
+        "--csv: the file name must not be empty",
+    ),
+    (
+        "compare-csv-and-plot",
+        ["compare", *LIVER, "--curve", "curve.csv", "--csv", "same.png", "--plot", "same.png"],
+        "--csv and --plot both name",
+    ),
+    (
+        "compare-plot-jpg",
+        ["compare", *LIVER, "--curve", "curve.csv", "--plot", "c.jpg"],
+        "must end in .png",
+    ),
+    (
+        "compare-no-plot-option",
+        ["compare", *LIVER, "--curve", "curve.csv", "--no-plot"],
+        "unrecognized",
+    ),
+    (
+        "compare-rerun-suffix",
+        ["compare", *LIVER, "--curve", "curve.csv", "--rerun", "save:c.txt"],
+        "must end in .rrd",
+    ),
     # -------------------------------------------------------------- control
     ("control-unknown-tissue", ["control", "--tissue", "pork"], "unknown tissue"),
     ("control-linear-tissue", ["control", "--tissue", "beef-liver-linear"], "nonlinear-wiechert"),
     ("control-plot-jpg", ["control", "--plot", "c.jpg"], "must end in .png"),
     ("control-rerun-suffix", ["control", "--rerun", "save:c.txt"], "must end in .rrd"),
     ("control-case-unknown", ["control", "--case", "bogus"], "invalid choice"),
-    ("control-spawn-and-bad-tissue", ["control", "--tissue", "pork", "--rerun", "spawn"],
-     "unknown tissue"),
+    (
+        "control-spawn-and-bad-tissue",
+        ["control", "--tissue", "pork", "--rerun", "spawn"],
+        "unknown tissue",
+    ),
     # ---------------------------------------------------------------- sweep
     ("sweep-no-spec", ["sweep"], "required: SPEC.toml"),
     ("sweep-missing-spec", ["sweep", "missing.toml"], "no such file"),
@@ -316,15 +477,21 @@ BAD = [
     ("sweep-workers-zero", ["sweep", "ok.toml", "--workers", "0"], "--workers must be >= 1"),
     ("sweep-address-local", ["sweep", "ok.toml", "--address", "auto"], "--address applies"),
     ("sweep-engine-unknown", ["sweep", "ok.toml", "--engine", "dask"], "invalid choice"),
-    ("sweep-metric-without-report", ["sweep", "ok.toml", "--metric", "peak_force_N"],
-     "--metric applies to --report"),
+    (
+        "sweep-metric-without-report",
+        ["sweep", "ok.toml", "--metric", "peak_force_N"],
+        "--metric applies to --report",
+    ),
     ("sweep-strict-dry-run", ["sweep", "ok.toml", "--dry-run", "--strict"], "no effect"),
     ("sweep-report-and-dry-run", ["sweep", "ok.toml", "--report", "--dry-run"], "contradict"),
     ("sweep-report-no-table", ["sweep", "ok.toml", "--report"], "no table yet"),
     ("sweep-out-dir-file", ["sweep", "ok.toml", "--out-dir", "keep.csv"], "not a folder"),
     ("sweep-out-dir-empty", ["sweep", "ok.toml", "--out-dir", ""], "must not be empty"),
-    ("sweep-out-dir-missing-parent", ["sweep", "ok.toml", "--out-dir", "/nonexistent/x/y"],
-     "does not exist"),
+    (
+        "sweep-out-dir-missing-parent",
+        ["sweep", "ok.toml", "--out-dir", "/nonexistent/x/y"],
+        "does not exist",
+    ),
     # --------------------------------------------------------------- teleop
     ("teleop-architecture-unknown", ["teleop", "--architecture", "bogus"], "invalid choice"),
     ("teleop-delay-no-unit", ["teleop", "--delay", "50"], "no unit"),
@@ -350,21 +517,44 @@ BAD = [
     ("teleop-grid-zero", ["teleop", "--grid", "0"], "grid"),
     ("teleop-grid-lumped", ["teleop", "--slave", "lumped", "--grid", "8"], "no effect"),
     ("teleop-renderer-without-model", ["teleop", "--renderer", "polytopic"], "no effect"),
-    ("teleop-polytopic-linear", ["teleop", "--architecture", "model", "--renderer", "polytopic",
-                                 "--tissue", "beef-liver-linear"], "nonlinear-wiechert"),
-    ("teleop-udp-with-intent", ["teleop", "--operator", "udp", "--intent", "force"],
-     "no effect with --operator udp"),
+    (
+        "teleop-polytopic-linear",
+        [
+            "teleop",
+            "--architecture",
+            "model",
+            "--renderer",
+            "polytopic",
+            "--tissue",
+            "beef-liver-linear",
+        ],
+        "nonlinear-wiechert",
+    ),
+    (
+        "teleop-udp-with-intent",
+        ["teleop", "--operator", "udp", "--intent", "force"],
+        "no effect with --operator udp",
+    ),
     ("teleop-port-without-udp", ["teleop", "--port", "5000"], "only with --operator udp"),
     ("teleop-port-range", ["teleop", "--operator", "udp", "--port", "70000"], "port"),
-    ("teleop-watchdog-zero", ["teleop", "--operator", "udp", "--watchdog", "0ms"],
-     "--watchdog must be > 0"),
+    (
+        "teleop-watchdog-zero",
+        ["teleop", "--operator", "udp", "--watchdog", "0ms"],
+        "--watchdog must be > 0",
+    ),
     ("teleop-bind-bad", ["teleop", "--operator", "udp", "--bind", "999.1.1.1"], "cannot bind"),
-    ("teleop-study-with-udp", ["teleop", "--study", "phase1", "--operator", "udp"],
-     "no effect with --study"),
+    (
+        "teleop-study-with-udp",
+        ["teleop", "--study", "phase1", "--operator", "udp"],
+        "no effect with --study",
+    ),
     ("teleop-study-out", ["teleop", "--study", "phase2", "--out", "s.csv"], "no effect"),
     ("teleop-participants-alone", ["teleop", "--participants", "5"], "only with --study"),
-    ("teleop-participants-zero", ["teleop", "--study", "phase1", "--participants", "0"],
-     "participants"),
+    (
+        "teleop-participants-zero",
+        ["teleop", "--study", "phase1", "--participants", "0"],
+        "participants",
+    ),
     ("teleop-study-unknown", ["teleop", "--study", "phase3"], "invalid choice"),
     ("teleop-plot-jpg", ["teleop", "--plot", "t.jpg"], "must end in .png"),
     ("teleop-out-folder", ["teleop", "--out", "folder"], "is a folder"),
@@ -375,8 +565,11 @@ BAD = [
     ("fk-no-unit", ["arm", "fk", "--q", "0,0,0,0,0,0"], "no unit"),
     ("fk-count", ["arm", "fk", "--q", "0rad,0rad,80mm"], "expected 6"),
     ("fk-limits", ["arm", "fk", "--q", "0rad,0rad,300mm,0rad,0rad,0rad"], "outside its limits"),
-    ("fk-negative-limits", ["arm", "fk", "--q", "-10rad,0rad,80mm,0rad,0rad,0rad"],
-     "outside its limits"),
+    (
+        "fk-negative-limits",
+        ["arm", "fk", "--q", "-10rad,0rad,80mm,0rad,0rad,0rad"],
+        "outside its limits",
+    ),
     ("fk-dimension", ["arm", "fk", "--q", "0rad,0rad,80deg,0rad,0rad,0rad"], "not a length unit"),
     ("fk-angle-grammar", ["arm", "fk", "--q", "0mm,0rad,80mm,0rad,0rad,0rad"], "not an angle unit"),
     ("fk-missing-q", ["arm", "fk"], "required: --q"),
@@ -384,13 +577,16 @@ BAD = [
     ("ik-count", ["arm", "ik", "--tip", "1mm,2mm"], "expected 3"),
     ("arm-no-op", ["arm"], "required"),
     ("scene-missing-folder", ["scene", "--export", "/nonexistent/dir/s.xml"], "does not exist"),
-    ("scene-indenter-size", ["scene", "--export", "s.xml", "--indenter-size", "0mm"],
-     "indenter size"),
+    (
+        "scene-indenter-size",
+        ["scene", "--export", "s.xml", "--indenter-size", "0mm"],
+        "indenter size",
+    ),
     ("scene-folder", ["scene", "--export", "folder"], "is a folder"),
     ("scene-suffix", ["scene", "--export", "s.txt"], "must end in .xml"),
     ("scene-empty", ["scene", "--export", ""], "must not be empty"),
     ("scene-patch-negative", ["scene", "--export", "s.xml", "--patch", "-20mm"], "patch sides"),
-]  # fmt: skip
+]
 
 if PROC:  # unwritable although every permission check passes as root
     BAD += [
@@ -399,16 +595,22 @@ if PROC:  # unwritable although every permission check passes as root
         ("rerun-proc", ["simulate", "--rerun", "save:/proc/x.rrd"], "cannot create files"),
         ("palpate-plot-proc", ["palpate", *MOCAP, "--plot", "/proc/x.png"], "cannot create"),
         ("fit-plot-proc", ["fit", "--curve", "curve.csv", "--plot", "/proc/f.png"], "cannot"),
-        ("compare-csv-proc", ["compare", *LIVER, "--curve", "curve.csv", "--csv", "/proc/c.csv"],
-         "cannot create files"),
-        ("fit-rerun-proc", ["fit", "--curve", "curve.csv", "--rerun", "save:/proc/f.rrd"],
-         "cannot create"),
+        (
+            "compare-csv-proc",
+            ["compare", *LIVER, "--curve", "curve.csv", "--csv", "/proc/c.csv"],
+            "cannot create files",
+        ),
+        (
+            "fit-rerun-proc",
+            ["fit", "--curve", "curve.csv", "--rerun", "save:/proc/f.rrd"],
+            "cannot create",
+        ),
         ("control-plot-proc", ["control", "--plot", "/proc/c.png"], "cannot create files"),
         ("teleop-plot-proc", ["teleop", "--plot", "/proc/t.png"], "cannot create files"),
         ("scene-proc", ["scene", "--export", "/proc/s.xml"], "cannot create files"),
         ("sweep-out-dir-proc", ["sweep", "ok.toml", "--out-dir", "/proc/sweep"], "cannot create"),
         ("scan-trace-proc", ["scan", *SCAN, "--trace", "/proc/t.csv"], "cannot create files"),
-    ]  # fmt: skip
+    ]
 
 
 SWEEP = 'command = "simulate"\n'
@@ -435,8 +637,19 @@ SPECS = {
 def test_the_table_is_large_and_covers_every_command():
     commands = {argv[0] for _, argv, _ in BAD if argv}
     assert len(BAD) >= 60
-    assert commands >= {"simulate", "palpate", "scan", "fit", "compare", "control", "teleop",
-                        "tissues", "arm", "scene", "sweep"}  # fmt: skip
+    assert commands >= {
+        "simulate",
+        "palpate",
+        "scan",
+        "fit",
+        "compare",
+        "control",
+        "teleop",
+        "tissues",
+        "arm",
+        "scene",
+        "sweep",
+    }
 
 
 @pytest.fixture
@@ -510,8 +723,9 @@ def test_bad_input_obeys_the_contract(argv, message, workdir, capsys):
     ids=["overflow-mid-run", "negative-joint"],
 )
 def test_the_console_script_prints_one_line_and_no_traceback(argv, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "tissuesim", *argv],
-                          capture_output=True, text=True, cwd=tmp_path)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "tissuesim", *argv], capture_output=True, text=True, cwd=tmp_path
+    )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1, proc.stderr  # no RuntimeWarning either
     assert list(tmp_path.iterdir()) == []  # the default folder made for the run is gone
@@ -579,8 +793,13 @@ def test_a_failed_write_to_a_regular_file_is_an_error(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
 
     argv = ["simulate", "--hold", "5s", "--out", "big.csv", "--no-plot"]
-    proc = subprocess.run([sys.executable, "-m", "tissuesim", *argv], capture_output=True,
-                          text=True, cwd=tmp_path, preexec_fn=limit)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "tissuesim", *argv],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        preexec_fn=limit,
+    )
     assert proc.returncode == 2, proc.stderr
     assert "File too large" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert list(tmp_path.iterdir()) == []  # 7.4k rows did not fit in 20 kB: nothing left
@@ -600,8 +819,9 @@ def test_a_signal_leaves_no_temporary_and_no_output(sig, code, tmp_path):
     """Killed while streaming its recording: no hidden .rrd, no outputs, no empty
     default folder."""
     argv = ["palpate", "--arm", "mocap", "--grid", "2", "--hold", "100s"]
-    proc = subprocess.Popen([sys.executable, "-m", "tissuesim", *argv], cwd=tmp_path,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tissuesim", *argv], cwd=tmp_path, stderr=subprocess.PIPE, text=True
+    )
     folder = tmp_path / "tissuesim-out"
 
     deadline = time.monotonic() + 120
@@ -619,8 +839,19 @@ def test_a_signal_leaves_no_temporary_and_no_output(sig, code, tmp_path):
 # --------------------------------------------------------------- valid runs
 def test_relying_on_the_default_recording_creates_the_default_folder(workdir, capsys):
     work = workdir / "work"
-    argv = ["palpate", "--arm", "mocap", "--grid", "2", "--hold", "0.1s", "--out", "a.csv",
-            "--plot", "a.png"]  # fmt: skip
+    argv = [
+        "palpate",
+        "--arm",
+        "mocap",
+        "--grid",
+        "2",
+        "--hold",
+        "0.1s",
+        "--out",
+        "a.csv",
+        "--plot",
+        "a.png",
+    ]
     assert main(argv) == 0
     assert (work / "a.csv").is_file() and (work / "a.png").is_file()
     assert (work / "tissuesim-out" / "palpate.rrd").stat().st_size > 0
@@ -672,8 +903,7 @@ def _options(parser):
 def test_every_option_has_help_that_states_its_default():
     options = list(_options(build_parser()))
     assert len(options) >= 60
-    missing = [name for name, a in options
-               if not a.help or not (a.required or "default" in a.help)]  # fmt: skip
+    missing = [name for name, a in options if not a.help or not (a.required or "default" in a.help)]
     assert missing == []
 
 
@@ -682,9 +912,15 @@ def test_tissues_json_carries_units_and_the_measured_range(capsys):
     listed = {e["name"]: e for e in json.loads(capsys.readouterr().out)}
     assert all(set(e["param_units"]) == set(e["params"]) for e in listed.values())
     assert listed["beef-liver-nonlinear"]["param_units"] == {
-        "k0": "N/m", "k1": "N/m", "k2": "N/m", "b1": "Ns/m", "b2": "Ns/m",
-        "kappa0": "1/m", "kappa1": "1/m", "kappa2": "1/m",
-    }  # fmt: skip
+        "k0": "N/m",
+        "k1": "N/m",
+        "k2": "N/m",
+        "b1": "Ns/m",
+        "b2": "Ns/m",
+        "kappa0": "1/m",
+        "kappa1": "1/m",
+        "kappa2": "1/m",
+    }
     assert listed["beef-liver-nonlinear-specific"]["param_units"]["k0"] == "N/m/m^2"
     rng = listed["beef-liver-nonlinear"]["validity"]
     assert rng["depth_m"] == 0.004 and rng["rate_m_s"] == pytest.approx([20e-3 / 60, 750e-3 / 60])
@@ -731,8 +967,22 @@ def test_save_tissue_says_when_the_fit_is_implausible_and_scales_with_the_face(w
     assert entry["validity"]["depth_m"] == pytest.approx(20e-3)
     assert entry["validity"]["hold_s"] == 0.0
     # the saved entry runs inside its range and refuses a hold it never saw
-    ramp = ["simulate", "--tissue", "stiff-cylinder", "--protocol", "ramp", "--depth", "10mm",
-            "--rate", "10mm/min", "--dt", "100ms", "--no-plot", "--out", "s.csv"]  # fmt: skip
+    ramp = [
+        "simulate",
+        "--tissue",
+        "stiff-cylinder",
+        "--protocol",
+        "ramp",
+        "--depth",
+        "10mm",
+        "--rate",
+        "10mm/min",
+        "--dt",
+        "100ms",
+        "--no-plot",
+        "--out",
+        "s.csv",
+    ]
     assert main(ramp) == 0
     capsys.readouterr()
     assert main(["simulate", "--tissue", "stiff-cylinder", "--no-plot"]) == 2

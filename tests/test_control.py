@@ -123,8 +123,11 @@ def test_tangents_and_branch_rates_agree_with_the_engine(loaded):
 
     def force(y1, y2):  # Eq. 4.16
         m = PLANT
-        return (m.k0 * x0 * np.exp(m.kappa0 * x0) + m.k1 * (x0 - y1) * np.exp(m.kappa1 * (x0 - y1))
-                + m.k2 * (x0 - y2) * np.exp(m.kappa2 * (x0 - y2)))  # fmt: skip
+        return (
+            m.k0 * x0 * np.exp(m.kappa0 * x0)
+            + m.k1 * (x0 - y1) * np.exp(m.kappa1 * (x0 - y1))
+            + m.k2 * (x0 - y2) * np.exp(m.kappa2 * (x0 - y2))
+        )
 
     h = 1e-7  # [m] achieved 5.0e-9 and 1.7e-9: truncation (kappa h)^2 and round-off
     assert c1 == pytest.approx((force(x1 + h, x2) - force(x1 - h, x2)) / (2 * h), rel=5e-8)
@@ -143,8 +146,11 @@ def test_qlpv_form_reproduces_the_tissue_force(m, achieved):
     h = ramp_hold(4e-3, 50e-3, 0.5, 1e-3)
 
     def p_of(x):
-        return (np.exp(m.kappa1 * (x[0] - x[1])), np.exp(m.kappa2 * (x[0] - x[2])),
-                np.exp(m.kappa0 * x[0]))  # fmt: skip
+        return (
+            np.exp(m.kappa1 * (x[0] - x[1])),
+            np.exp(m.kappa2 * (x[0] - x[2])),
+            np.exp(m.kappa0 * x[0]),
+        )
 
     def rhs(t, x, u):
         S = qm.system(p_of(x))
@@ -153,8 +159,9 @@ def test_qlpv_form_reproduces_the_tissue_force(m, achieved):
     state, f_qlpv = np.zeros(3), [0.0]
     for (t0, t1), u in (((0.0, 0.08), 50e-3), ((0.08, h.t[-1]), 0.0)):  # ramp, then hold
         at = h.t[(h.t > t0) & (h.t <= t1)]
-        sol = solve_ivp(rhs, (t0, t1), state, t_eval=at, args=(u,), method="Radau",
-                        rtol=1e-10, atol=1e-14)  # fmt: skip
+        sol = solve_ivp(
+            rhs, (t0, t1), state, t_eval=at, args=(u,), method="Radau", rtol=1e-10, atol=1e-14
+        )
         f_qlpv += [float(qm.system(p_of(x))[3, :3] @ x) for x in sol.y.T]
         state = sol.y[:, -1]
     f = simulate(m, h).force
@@ -330,9 +337,7 @@ def test_feedback_removes_a_force_error_at_the_designed_rate(model, gains):
     assert np.max(np.abs(ratio - np.array(expected[1:])[linear])) < 1e-3
 
 
-@pytest.mark.parametrize(
-    ("case", "achieved"), [("params-20", 1.108e-2), ("observer-20", 1.957e-3)]
-)  # fmt: skip
+@pytest.mark.parametrize(("case", "achieved"), [("params-20", 1.108e-2), ("observer-20", 1.957e-3)])
 def test_robustness_cases_stay_stable(model, gains, case, achieved):
     """Largest error [N] of a deterministic run, pinned within -20 %/+25 % of the achieved
     value: the perturbation is applied (a 10 % perturbation halves the error) and stays
@@ -419,8 +424,9 @@ def test_unknown_case_is_refused(model, gains):
 
 def test_desired_force_is_grasp_hold_release():
     t = np.array([0.0, 0.5, 1.0, 2.0, 3.0, 3.5, 4.0, 4.5, 5.0])
-    assert np.array_equal(closed_loop.desired_force(t, 0.5),
-                          [0.0, 0.25, 0.5, 0.5, 0.5, 0.25, 0.0, 0.0, 0.0])  # fmt: skip
+    assert np.array_equal(
+        closed_loop.desired_force(t, 0.5), [0.0, 0.25, 0.5, 0.5, 0.5, 0.25, 0.0, 0.0, 0.0]
+    )
     assert closed_loop.desired_force(np.array([2.0]))[0] == 0.5  # default peak [N]
 
 

@@ -28,8 +28,14 @@ from tissuesim.tissue.regions import Disc
 LIVER = library.get("beef-liver-nonlinear-specific").specific_params()  # Table 4.6
 GRID = GridSpec(32, 32, 0.02 / 32)
 PROBE = Indenter("sphere", 0.003)
-DISC = Disc(stiffness_scale=8.2, center=(2.2e-3, -0.8e-3), radius=2e-3, transition=5e-4,
-            name="disc", source="Zhang et al. 2020")  # fmt: skip
+DISC = Disc(
+    stiffness_scale=8.2,
+    center=(2.2e-3, -0.8e-3),
+    radius=2e-3,
+    transition=5e-4,
+    name="disc",
+    source="Zhang et al. 2020",
+)
 SEEDS = range(20)
 
 
@@ -53,8 +59,9 @@ def uniform_scan():
 def _liver_force(u):
     """Specific force [N/m^2] of all the liver's springs at depth u [m] (unrelaxed)."""
     p = LIVER
-    return sum(k * u * math.exp(a * u) for k, a in ((p.k0, p.kappa0), (p.k1, p.kappa1),
-                                                      (p.k2, p.kappa2)))  # fmt: skip
+    return sum(
+        k * u * math.exp(a * u) for k, a in ((p.k0, p.kappa0), (p.k1, p.kappa1), (p.k2, p.kappa2))
+    )
 
 
 @pytest.mark.parametrize("law", ["linear", "liver"])
@@ -100,8 +107,17 @@ def _map(values, spacing, cols, noise=0.0, fp=None):
     xs = (np.arange(cols) - (cols - 1) / 2) * spacing
     gx, gy = np.meshgrid(xs, xs)
     S = 1.0 + values(np.column_stack([gx.ravel(), gy.ravel()]))
-    return StiffnessMap(gx.ravel(), gy.ravel(), S, np.full(S.size, noise), np.ones(S.size),
-                        S, (cols, cols), (spacing, spacing), fp)  # fmt: skip
+    return StiffnessMap(
+        gx.ravel(),
+        gy.ravel(),
+        S,
+        np.full(S.size, noise),
+        np.ones(S.size),
+        S,
+        (cols, cols),
+        (spacing, spacing),
+        fp,
+    )
 
 
 def test_moments_undo_the_footprint_of_a_synthetic_map():
@@ -186,8 +202,11 @@ def test_local_parameters_scale_with_the_inclusion():
     damper the data cannot see (an elastic-looking 0.2 s hold) is undetermined: NaN."""
     big = Disc(stiffness_scale=3.0, center=(3.5e-3, 0.0), radius=3.5e-3)  # footprint: 3 mm
     spec = scene.SceneSpec(arm="mocap", indenter=PROBE, grid=GRID)
-    r = run_raster(RasterScan(spec, TissueMap(LIVER, (big,)), cols=2, rows=1, spacing=7e-3,
-                              sensor=IDEAL_SENSOR))  # fmt: skip
+    r = run_raster(
+        RasterScan(
+            spec, TissueMap(LIVER, (big,)), cols=2, rows=1, spacing=7e-3, sensor=IDEAL_SENSOR
+        )
+    )
     params = detection.local_parameters(r.curves, "kelvin-voigt")
     assert params["k"][1] / params["k"][0] == pytest.approx(3.0, rel=1e-3)
     assert np.all(np.isnan(params["b"]))

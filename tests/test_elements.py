@@ -86,10 +86,16 @@ def test_sample_12_hold_is_monotone():
 
 @pytest.mark.parametrize(
     "model",
-    [LIVER, SAMPLE_12, Wiechert(k0=4.86, k1=57.81, k2=53.32, b1=9987, b2=10464),
-     TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=800.9, b2=0.093, kappa0=601.1, delta=1.8e-3),
-     KelvinVoigt(k=100.0, b=3.0)],
-)  # fmt: skip
+    [
+        LIVER,
+        SAMPLE_12,
+        Wiechert(k0=4.86, k1=57.81, k2=53.32, b1=9987, b2=10464),
+        TwoPhaseWiechert(
+            k0=8.25, k1=90.88, k2=3.49, b1=800.9, b2=0.093, kappa0=601.1, delta=1.8e-3
+        ),
+        KelvinVoigt(k=100.0, b=3.0),
+    ],
+)
 def test_tangent_stiffness_equals_finite_difference(model):
     h = ramp_hold(3e-3, 10e-3, 0.2, 1e-3)
     n = h.t.size - 1
@@ -123,14 +129,22 @@ def test_tangent_stiffness_equals_finite_difference(model):
 # engagement at delta: 7.9e-5; bound ~10x).
 @pytest.mark.parametrize(
     ("model", "rel"),
-    [(KelvinVoigt(k=100.0, b=3.0), 2e-3), (Maxwell(k=100.0, b=20.0), 4e-6),
-     (Kelvin(k0=50.0, k1=100.0, b1=30.0), 4e-6),
-     (MaxwellKelvin(k0=50.0, k1=100.0, b1=30.0, k2=80.0, b2=200.0), 4e-6),
-     (Wiechert(k0=4.86, k1=57.81, k2=53.32, b1=99.87, b2=10.464), 4e-6), (LIVER, 4e-6),
-     (SAMPLE_12, 4e-6),
-     (TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=80.09, b2=0.093, kappa0=601.1,
-                       delta=1.8e-3), 1e-3)],
-)  # fmt: skip
+    [
+        (KelvinVoigt(k=100.0, b=3.0), 2e-3),
+        (Maxwell(k=100.0, b=20.0), 4e-6),
+        (Kelvin(k0=50.0, k1=100.0, b1=30.0), 4e-6),
+        (MaxwellKelvin(k0=50.0, k1=100.0, b1=30.0, k2=80.0, b2=200.0), 4e-6),
+        (Wiechert(k0=4.86, k1=57.81, k2=53.32, b1=99.87, b2=10.464), 4e-6),
+        (LIVER, 4e-6),
+        (SAMPLE_12, 4e-6),
+        (
+            TwoPhaseWiechert(
+                k0=8.25, k1=90.88, k2=3.49, b1=80.09, b2=0.093, kappa0=601.1, delta=1.8e-3
+            ),
+            1e-3,
+        ),
+    ],
+)
 def test_passivity_over_loading_unloading_cycles(model, rel):
     """Work in = energy stored at the end + energy dissipated by the dampers, and >= 0."""
     h = cycles(4e-3, 5e-3, 2, 2e-4, hold=0.3)

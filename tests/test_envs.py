@@ -202,7 +202,7 @@ def small_env():
         ([[0.0] * 5], r"got shape \(1, 5\)"),
         ("fast", r"expected 5 numbers"),
     ],
-)  # fmt: skip
+)
 @pytest.mark.parametrize("arm", ["mocap", "psm"])
 def test_a_non_finite_or_misshapen_action_is_a_value_error_and_moves_nothing(
     arm, action, message, small_env
@@ -281,7 +281,7 @@ def test_a_finite_action_beyond_the_space_is_clipped_to_it(small_env):
         ({"width": 0}, "width"),
         ({"height": 64.0}, "height"),
     ],
-)  # fmt: skip
+)
 def test_a_bad_constructor_argument_is_one_value_error_naming_it(kwargs, field):
     with pytest.raises(ParameterError) as err:
         PalpateEnv(**kwargs)
@@ -347,8 +347,13 @@ def test_rgb_array_renders_the_scene_offscreen(arm):
     reasons = []
     for gl in ("egl", "osmesa"):  # whichever this machine has (libEGL, libosmesa6)
         env = {**os.environ, "MUJOCO_GL": gl}
-        run = subprocess.run([sys.executable, "-c", RENDER, arm], env=env,
-                             capture_output=True, text=True, timeout=300)  # fmt: skip
+        run = subprocess.run(
+            [sys.executable, "-c", RENDER, arm],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert run.returncode == 0, run.stderr
         out = json.loads(run.stdout.strip().splitlines()[-1])
         if "skip" not in out:

@@ -88,10 +88,11 @@ def test_ideal_step_predicts_the_relaxation_test_worse(noisy_fits):
 def test_ideal_step_bias_without_noise():
     data = thesis_curves(0.0)
     err = {
-        ideal: rel_rmse(fit.fit("nonlinear-wiechert", [fit.prepare(c, ideal) for c in data]).model,
-                        VALIDATION)
+        ideal: rel_rmse(
+            fit.fit("nonlinear-wiechert", [fit.prepare(c, ideal) for c in data]).model, VALIDATION
+        )
         for ideal in (False, True)
-    }  # fmt: skip
+    }
     # the truth is recovered in what it predicts (achieved 2.16e-5 of peak: the engine's
     # 16 ms steps against the reference's data; bound 4.6x)
     assert err[False] < 1e-4
@@ -231,8 +232,9 @@ def test_an_overflowing_set_gets_a_large_finite_residual(offset_objective):
     assert all(np.all(np.isnan(f[:, 1])) and np.all(np.isfinite(f[:, 0])) for f in forces)
     r = obj.residuals(np.vstack([good, bad]))
     assert np.array_equal(r[0], obj.residuals(good)[0])
-    weights = np.concatenate([np.full(c.samples, 1 / (c.peak * np.sqrt(c.samples)))
-                              for c in curves])  # fmt: skip
+    weights = np.concatenate(
+        [np.full(c.samples, 1 / (c.peak * np.sqrt(c.samples))) for c in curves]
+    )
     assert np.allclose(r[1], 1e3 * weights, rtol=1e-15, atol=0)
     assert obj.rmse_sum(np.vstack([good, bad]))[1] == np.inf
 
@@ -259,10 +261,12 @@ def test_jacobian_equals_central_differences(offset_objective, near_upper_bound)
     assert len(seen) == 1 and seen[0].shape == (theta.size + 1, theta.size)  # one batch
     assert np.all(seen[0] <= obj.space.upper)  # every column inside the bounds
     h = 1e-5
-    central = np.column_stack([
-        (obj.residuals(theta + h * e)[0] - obj.residuals(theta - h * e)[0]) / (2 * h)
-        for e in np.eye(theta.size)
-    ])  # fmt: skip
+    central = np.column_stack(
+        [
+            (obj.residuals(theta + h * e)[0] - obj.residuals(theta - h * e)[0]) / (2 * h)
+            for e in np.eye(theta.size)
+        ]
+    )
     # forward-difference truncation ~ step / 2 relative (achieved 5.0e-7); bound 8x
     assert np.max(np.abs(J - central)) <= 4e-6 * np.max(np.abs(central))
 
@@ -293,8 +297,18 @@ def test_cli_fit_json_area_and_saved_tissue(tmp_path, capsys):
     assert code == 0
     report = json.loads(capsys.readouterr().out)
     res = report["results"][0]
-    for key in ("params", "curves", "std_errors", "correlations", "aic", "bic", "optimizer",
-                "evaluations", "wall_time_s", "specific_params"):  # fmt: skip
+    for key in (
+        "params",
+        "curves",
+        "std_errors",
+        "correlations",
+        "aic",
+        "bic",
+        "optimizer",
+        "evaluations",
+        "wall_time_s",
+        "specific_params",
+    ):
         assert key in res
     assert res["curves"][0]["rmse_fraction_of_peak"] <= 1e-3  # achieved 3.24e-4
     # Eqs. 4.9-4.10 scalings: one multiplication each, round-off only
@@ -335,8 +349,9 @@ def test_cli_fit_json_area_and_saved_tissue(tmp_path, capsys):
     assert f[-1] == pytest.approx(np.interp(10e-3, meas.x, meas.f), rel=5e-3)
     # a name can only be used once
     capsys.readouterr()
-    assert main(["fit", "--model", "kelvin", "--curve", str(ECOFLEX), "--save-tissue",
-                 "ecoflex"]) == 2  # fmt: skip
+    assert (
+        main(["fit", "--model", "kelvin", "--curve", str(ECOFLEX), "--save-tissue", "ecoflex"]) == 2
+    )
     assert "already exists" in capsys.readouterr().err
 
 
@@ -370,11 +385,12 @@ def test_fit_all_ranks_by_bic_alone(monkeypatch):
     from tissuesim.fit import optimizers
 
     monkeypatch.setattr(
-        optimizers, "fit",
+        optimizers,
+        "fit",
         lambda name, curves, optimizer, **kw: SimpleNamespace(
             name=name, bic=float(bic[name]), aic=-float(bic[name]), rmse_sum_N=-float(bic[name])
         ),
-    )  # fmt: skip
+    )
     ranked = [r.name for r in fit.fit_all([])]
     assert ranked == sorted(fit.FIT_ORDER, key=bic.get)
 

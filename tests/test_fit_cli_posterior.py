@@ -14,10 +14,25 @@ ECOFLEX = Path(__file__).parent / "data" / "ecoflex-compression-ramp" / "EF30_0T
 
 def test_posterior_validation_corner_and_saved_intervals(tmp_path, capsys):
     corner = tmp_path / "corner.png"
-    argv = ["fit", "--model", "kelvin", "--curve", str(DATA / "ramp-hold-30mm-min.csv"),
-            "--curve", str(DATA / "ramp-hold-300mm-min.csv"), "--posterior", "--steps", "120",
-            "--corner", str(corner), "--validate", "loo", "--save-tissue", "kelvin-post",
-            "--json"]  # fmt: skip
+    argv = [
+        "fit",
+        "--model",
+        "kelvin",
+        "--curve",
+        str(DATA / "ramp-hold-30mm-min.csv"),
+        "--curve",
+        str(DATA / "ramp-hold-300mm-min.csv"),
+        "--posterior",
+        "--steps",
+        "120",
+        "--corner",
+        str(corner),
+        "--validate",
+        "loo",
+        "--save-tissue",
+        "kelvin-post",
+        "--json",
+    ]
     assert main(argv) == 0
     report = json.loads(capsys.readouterr().out)
     post = report["results"][0]["posterior"]
@@ -33,8 +48,20 @@ def test_posterior_validation_corner_and_saved_intervals(tmp_path, capsys):
 
 def test_height_reports_the_small_strain_modulus_error(capsys):
     """Ecoflex 00-30 (CC BY 4.0), a 30 mm high cylinder: the modulus over 0.5-5 % strain."""
-    argv = ["fit", "--model", "kelvin", "--curve", str(ECOFLEX), "--height", "30mm",
-            "--weighting", "log", "--starts", "1", "--json"]  # fmt: skip
+    argv = [
+        "fit",
+        "--model",
+        "kelvin",
+        "--curve",
+        str(ECOFLEX),
+        "--height",
+        "30mm",
+        "--weighting",
+        "log",
+        "--starts",
+        "1",
+        "--json",
+    ]
     assert main(argv) == 0
     res = json.loads(capsys.readouterr().out)["results"][0]
     c = res["curves"][0]
@@ -58,9 +85,20 @@ def _rows(lines: list[str], first: str) -> dict[str, list[str]]:
 
 
 def test_the_text_report_gives_every_parameter_with_unit_error_and_specific_value(capsys):
-    argv = ["fit", "--model", "kelvin", "--curve", str(DATA / "ramp-hold-30mm-min.csv"),
-            "--curve", str(DATA / "ramp-hold-300mm-min.csv"), "--area", "400mm2",
-            "--posterior", "--steps", "60"]  # fmt: skip
+    argv = [
+        "fit",
+        "--model",
+        "kelvin",
+        "--curve",
+        str(DATA / "ramp-hold-30mm-min.csv"),
+        "--curve",
+        str(DATA / "ramp-hold-300mm-min.csv"),
+        "--area",
+        "400mm2",
+        "--posterior",
+        "--steps",
+        "60",
+    ]
     assert main(argv) == 0
     text = capsys.readouterr().out.splitlines()
     assert main([*argv, "--json"]) == 0  # the same seeded run: the same numbers

@@ -42,8 +42,7 @@ def test_exact_jacobian_of_the_nonlinear_wiechert_equals_central_differences(wei
 def test_exact_jacobian_through_a_gate_and_a_nonlinear_map():
     """Two-phase (the branches engage at delta) and Maxwell-Kelvin (parameters reach the
     network through its relaxation spectrum)."""
-    tp = TwoPhaseWiechert(k0=60.0, k1=80.0, k2=30.0, b1=40.0, b2=900.0, kappa0=300.0,
-                          delta=1.1e-3)  # fmt: skip
+    tp = TwoPhaseWiechert(k0=60.0, k1=80.0, k2=30.0, b1=40.0, b2=900.0, kappa0=300.0, delta=1.1e-3)
     mk = model_class("maxwell-kelvin")(k0=80.0, k1=110.0, b1=36.0, k2=400.0, b2=9000.0)
     for truth in (tp, mk):
         cs = curves(truth)
@@ -56,8 +55,10 @@ def test_exact_jacobian_through_a_gate_and_a_nonlinear_map():
 
 
 def test_sensitivity_run_keeps_the_kernel_force_bit_for_bit():
-    for m in (TRUTH, TwoPhaseWiechert(k0=60.0, k1=80.0, k2=30.0, b1=40.0, b2=900.0,
-                                      kappa0=300.0, delta=1.1e-3)):  # fmt: skip
+    for m in (
+        TRUTH,
+        TwoPhaseWiechert(k0=60.0, k1=80.0, k2=30.0, b1=40.0, b2=900.0, kappa0=300.0, delta=1.1e-3),
+    ):
         pe, pb, pid, gated = kernel_params(m.network())
         x = RELAX.x[:, None].copy()
         out, ref = np.empty_like(x), np.empty_like(x)

@@ -52,8 +52,19 @@ def venv(tmp_path_factory):
     lines = "".join(f"import site; site.addsitedir({d!r})\n" for d in outer_site_dirs())
     (Path(inner.stdout.strip()) / "zz_outer_environment.pth").write_text(lines)
     wheel = next(wheels.glob("tissuesim-*.whl"))
-    run(sys.executable, "-m", "pip", "--python", py, "install", "--no-deps", "--no-index", "-q",
-        wheel, cwd=root)  # fmt: skip
+    run(
+        sys.executable,
+        "-m",
+        "pip",
+        "--python",
+        py,
+        "install",
+        "--no-deps",
+        "--no-index",
+        "-q",
+        wheel,
+        cwd=root,
+    )
     return root, env
 
 

@@ -289,9 +289,14 @@ def test_the_palpate_command_sets_up_no_opengl_and_exits_without_collecting(tmp_
     )
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
     for given, expected in ((None, "False disable"), ("glfw", "True glfw")):
-        run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             check=True, cwd=tmp_path,
-                             env=env if given is None else {**env, "MUJOCO_GL": given})  # fmt: skip
+        run = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=tmp_path,
+            env=env if given is None else {**env, "MUJOCO_GL": given},
+        )
         assert run.stderr.strip().splitlines()[-2:] == [expected, "True"]
         assert json.loads(run.stdout)["samples"] > 0
 
@@ -304,8 +309,20 @@ def test_the_collector_is_frozen_at_exit_once_however_often_palpate_runs(tmp_pat
     monkeypatch.setattr(atexit, "register", at_exit.append)
     monkeypatch.setattr(atexit, "unregister", lambda f: at_exit.remove(f) if f in at_exit else 0)
     monkeypatch.chdir(tmp_path)
-    argv = ["palpate", "--arm", "mocap", "--grid", "2", "--hold", "0.1s", "--rerun", "off",
-            "--no-plot", "--out", "p.csv"]  # fmt: skip
+    argv = [
+        "palpate",
+        "--arm",
+        "mocap",
+        "--grid",
+        "2",
+        "--hold",
+        "0.1s",
+        "--rerun",
+        "off",
+        "--no-plot",
+        "--out",
+        "p.csv",
+    ]
     for _ in range(2):
         assert main(argv) == 0
     # once, after what the run's imports registered (colorama's...): it runs first at exit

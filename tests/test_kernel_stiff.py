@@ -29,14 +29,21 @@ def _drive(net, depth, dt=1e-3):
     for k, d in enumerate(depth):
         h = dt if k else 0.0
         s = np.full(net.n, d)
-        assert kernel.contact_advance(s, h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb, touch,
-                                      totals, scratch) == 0  # fmt: skip
+        assert (
+            kernel.contact_advance(
+                s, h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb, touch, totals, scratch
+            )
+            == 0
+        )
         driven.step(np.full(net.n, d), h)
         fast.append(bool(scratch[-1].all()))
         if not k:  # step 0 at the surface leaves the nodes untouched (at rest)
             continue
-        for got, want in ((e.force, driven.force), (e.d, driven.d),
-                          (e.tangent_stiffness(), driven.tangent_stiffness())):  # fmt: skip
+        for got, want in (
+            (e.force, driven.force),
+            (e.d, driven.d),
+            (e.tangent_stiffness(), driven.tangent_stiffness()),
+        ):
             worst = max(worst, np.abs(got - want).max() / np.abs(want).max())
     return np.array(fast), worst
 
@@ -46,8 +53,7 @@ def test_a_springpot_tissue_takes_the_fast_pass_and_equals_the_node_path():
     every loading and holding step is taken by the fast pass, one parameter set or one per
     node, and the state is the node-by-node elements' (achieved 3.3e-16)."""
     nw = library.get("beef-liver-nonlinear-specific").specific_params()
-    m = NonlinearFractionalWiechert(k0=nw.k0, kappa0=nw.kappa0, c=nw.k1, alpha=0.3,
-                                    kappa=nw.kappa1)  # fmt: skip
+    m = NonlinearFractionalWiechert(k0=nw.k0, kappa0=nw.kappa0, c=nw.k1, alpha=0.3, kappa=nw.kappa1)
     depth = np.interp(np.arange(0, 0.6, 1e-3), [0, 0.4, 0.6], [0, 3e-3, 3e-3])
     for net in (m.network().tile(8), m.network().scaled(np.linspace(0.5, 2.0, 8))):
         fast, worst = _drive(net, depth)

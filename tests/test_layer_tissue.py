@@ -289,8 +289,10 @@ def test_a_small_punch_on_the_layer_presses_the_same_wherever_it_sits():
     cells the same offsets changed the force by -15 % to -28 %."""
     spec = dict(n=32, side=0.02)
     history = protocols.ramp_hold(0.5e-3, 1e-3, 0.05, 1e-3)
-    force = [run(Indenter("flat", 2e-3), history, SPRING, at=at, **spec)["force_N"][-1]
-             for at in [(0.0, 0.0), *OFFSETS]]  # fmt: skip
+    force = [
+        run(Indenter("flat", 2e-3), history, SPRING, at=at, **spec)["force_N"][-1]
+        for at in [(0.0, 0.0), *OFFSETS]
+    ]
     change = np.array(force[1:]) / force[0] - 1
     assert abs(change[2]) < 0.005  # moved by 0.16 mm: achieved -0.37 % (the issue: 2 %)
     assert np.abs(change).max() < 0.02  # achieved 1.4 %

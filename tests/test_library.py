@@ -172,9 +172,12 @@ def test_a_refused_depth_always_prints_beyond_its_bound(mantissa, exponent, exce
 def _kelvin_voigt(name, area, k):
     """An entry whose peak force under its ramp to 20 mm (10 mm/min) is about k * 20 mm."""
     return {
-        "name": name, "model": "kelvin-voigt", "params": {"k": k, "b": 1.0}, "area_m2": area,
+        "name": name,
+        "model": "kelvin-voigt",
+        "params": {"k": k, "b": 1.0},
+        "area_m2": area,
         "protocols": [{"protocol": "ramp", "depth_m": 0.02, "rate_m_s": 1e-2 / 60}],
-    }  # fmt: skip
+    }
 
 
 def test_the_plausibility_check_scales_with_the_face():

@@ -31,8 +31,13 @@ def arrays(net):
 def node_params(net, j, area):
     """Node ``j``'s element back in specific (per m^2) terms, as a dict of floats."""
     one = net.select(j)
-    return {"k0": one.k0[0] / area, "kappa0": one.kappa0[0], "k": one.k[:, 0] / area,
-            "kappa": one.kappa[:, 0], "b": one.b[:, 0] / area}  # fmt: skip
+    return {
+        "k0": one.k0[0] / area,
+        "kappa0": one.kappa0[0],
+        "k": one.k[:, 0] / area,
+        "kappa": one.kappa[:, 0],
+        "b": one.b[:, 0] / area,
+    }
 
 
 # ------------------------------------------------------------ uniform = grid
@@ -53,8 +58,7 @@ def test_a_palpation_of_a_uniform_map_is_the_uniform_palpation_bit_for_bit():
     plain = palpate(Palpation(spec, LIVER, h))["force_N"]
     mapped = palpate(Palpation(spec, TissueMap.uniform(LIVER).network(GRID), h))["force_N"]
     assert np.array_equal(plain, mapped)
-    unit = TissueMap(LIVER, (Disc(stiffness_scale=1.0, radius=4e-3, transition=1e-3,
-                                  depth=5e-3),))  # fmt: skip
+    unit = TissueMap(LIVER, (Disc(stiffness_scale=1.0, radius=4e-3, transition=1e-3, depth=5e-3),))
     scaled = palpate(Palpation(spec, unit.network(GRID), h))["force_N"]
     assert np.abs(scaled - plain).max() <= 1e-12 * plain.max()
 
@@ -69,10 +73,17 @@ def test_an_inclusion_at_the_surface_is_its_own_element_and_one_at_the_bottom_is
     area = GRID.cell_area
     for element, region in (
         (other, Disc(tissue=other, radius=5e-3)),
-        (LIVER.replace(k0=8.2 * LIVER.k0, k1=8.2 * LIVER.k1, k2=8.2 * LIVER.k2,
-                       b1=8.2 * LIVER.b1, b2=8.2 * LIVER.b2),
-         Disc(stiffness_scale=8.2, radius=5e-3)),
-    ):  # fmt: skip
+        (
+            LIVER.replace(
+                k0=8.2 * LIVER.k0,
+                k1=8.2 * LIVER.k1,
+                k2=8.2 * LIVER.k2,
+                b1=8.2 * LIVER.b1,
+                b2=8.2 * LIVER.b2,
+            ),
+            Disc(stiffness_scale=8.2, radius=5e-3),
+        ),
+    ):
         got = node_params(TissueMap(LIVER, (region,)).network(GRID), inside, area)
         want = element.as_dict()
         assert got["k0"] == pytest.approx(want["k0"], rel=1e-15)
@@ -105,10 +116,8 @@ def test_a_buried_linear_inclusion_is_the_series_of_the_two_columns(depth):
     assert got["b"] == pytest.approx([factor * p["b1"], factor * p["b2"]], rel=1e-14)
     assert np.all(got["kappa"] == 0) and got["kappa0"] == 0  # stays linear, exactly
     h = protocols.ramp_hold(4e-3, 750e-3 / 60, 2.0, 1e-3)
-    node = Wiechert(k0=got["k0"], k1=got["k"][0], k2=got["k"][1], b1=got["b"][0],
-                    b2=got["b"][1])  # fmt: skip
-    assert simulate(node, h).force == pytest.approx(factor * simulate(LINEAR, h).force,
-                                                   rel=1e-12)  # fmt: skip
+    node = Wiechert(k0=got["k0"], k1=got["k"][0], k2=got["k"][1], b1=got["b"][0], b2=got["b"][1])
+    assert simulate(node, h).force == pytest.approx(factor * simulate(LINEAR, h).force, rel=1e-12)
 
 
 def _exact_series(kh, ah, ki, ai, beta, d):
@@ -118,8 +127,12 @@ def _exact_series(kh, ah, ki, ai, beta, d):
     def f(k, a, x):
         return k * x * math.exp(a * x)
 
-    dh = brentq(lambda x: f(kh / beta, ah / beta, x) - f(ki / (1 - beta), ai / (1 - beta),
-                                                       d - x), 0.0, d, xtol=1e-18)  # fmt: skip
+    dh = brentq(
+        lambda x: f(kh / beta, ah / beta, x) - f(ki / (1 - beta), ai / (1 - beta), d - x),
+        0.0,
+        d,
+        xtol=1e-18,
+    )
     return f(kh / beta, ah / beta, dh)
 
 
@@ -155,14 +168,19 @@ def test_a_partly_covered_cell_is_the_two_elements_side_by_side():
     other = library.get("beef-liver-nonlinear-rampstep").specific_params()  # Table 4.5
     xy = GRID.node_xy()
     j = GRID.centre_node()
-    edge = Disc(tissue=other, center=tuple(xy[j] + [2 * GRID.cell, 0.0]), radius=2 * GRID.cell,
-                transition=GRID.cell)  # fmt: skip
+    edge = Disc(
+        tissue=other,
+        center=tuple(xy[j] + [2 * GRID.cell, 0.0]),
+        radius=2 * GRID.cell,
+        transition=GRID.cell,
+    )
     assert edge.weight(xy[j : j + 1], GRID.size)[0] == 0.5
     got = node_params(TissueMap(LIVER, (edge,)).network(GRID), j, GRID.cell_area)
     a, b = LIVER.as_dict(), other.as_dict()
     assert got["k0"] == pytest.approx(0.5 * (a["k0"] + b["k0"]), rel=1e-15)
-    assert got["b"] == pytest.approx([0.5 * (a["b1"] + b["b1"]), 0.5 * (a["b2"] + b["b2"])],
-                                     rel=1e-15)  # fmt: skip
+    assert got["b"] == pytest.approx(
+        [0.5 * (a["b1"] + b["b1"]), 0.5 * (a["b2"] + b["b2"])], rel=1e-15
+    )
     d = 1e-5
 
     def f(k, kappa):
@@ -219,8 +237,9 @@ def test_the_shapes_agree_where_they_describe_the_same_region():
     disc = Disc(stiffness_scale=2.0, center=(1e-3, 1e-3), radius=3e-3)
     ell = Ellipse(stiffness_scale=2.0, center=(1e-3, 1e-3), semi_axes=(3e-3, 3e-3), angle=0.7)
     assert np.array_equal(disc.weight(xy, patch), ell.weight(xy, patch))
-    square = Polygon(stiffness_scale=2.0, vertices=((-2e-3, -2e-3), (4e-3, -2e-3), (4e-3, 4e-3),
-                                                    (-2e-3, 4e-3)))  # fmt: skip
+    square = Polygon(
+        stiffness_scale=2.0, vertices=((-2e-3, -2e-3), (4e-3, -2e-3), (4e-3, 4e-3), (-2e-3, 4e-3))
+    )
     inside = (xy[:, 0] > -2e-3) & (xy[:, 0] < 4e-3) & (xy[:, 1] > -2e-3) & (xy[:, 1] < 4e-3)
     assert np.array_equal(square.weight(xy, patch) == 1, inside)
     centre, area = square.geometry(patch)
@@ -268,25 +287,46 @@ def _write(tmp_path, body: str):
 @pytest.mark.parametrize(
     ("body", "message"),
     [
-        ('[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = 2\nstiffness_scale = 2\n',
-         "with its unit"),
+        (
+            '[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\n'
+            "radius = 2\nstiffness_scale = 2\n",
+            "with its unit",
+        ),
         ('[[region]]\nshape = "blob"\n', "'shape' must be one of"),
-        ('[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\n',
-         "either a tissue or a stiffness_scale"),
-        ('[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\n'
-         'tissue = "beef-liver-A"\n', "must be of the base's model"),
-        ('[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\ncolour = 1\n',
-         "unknown key 'colour'"),
+        (
+            '[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\n',
+            "either a tissue or a stiffness_scale",
+        ),
+        (
+            '[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\n'
+            'tissue = "beef-liver-A"\n',
+            "must be of the base's model",
+        ),
+        (
+            '[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\ncolour = 1\n',
+            "unknown key 'colour'",
+        ),
         ('[[region]]\nshape = "disc"\nradius = "2mm"\nstiffness_scale = 2\n', "missing 'center'"),
-        ('[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\n'
-         'stiffness_scale = -1\n', "must be > 0"),
-        ('[[region]]\nshape = "image"\nfile = "none.png"\nstiffness_scale = 2\n',
-         "no such file"),
+        (
+            '[[region]]\nshape = "disc"\ncenter = ["0mm", "0mm"]\nradius = "2mm"\n'
+            "stiffness_scale = -1\n",
+            "must be > 0",
+        ),
+        ('[[region]]\nshape = "image"\nfile = "none.png"\nstiffness_scale = 2\n', "no such file"),
         ("[[region]\n", "not a valid TOML"),
     ],
-    ids=["bare-number", "shape", "no-tissue", "model-mismatch", "unknown-key", "no-center",
-         "negative-scale", "image-missing", "not-toml"],
-)  # fmt: skip
+    ids=[
+        "bare-number",
+        "shape",
+        "no-tissue",
+        "model-mismatch",
+        "unknown-key",
+        "no-center",
+        "negative-scale",
+        "image-missing",
+        "not-toml",
+    ],
+)
 def test_a_malformed_map_file_is_one_clear_error(tmp_path, body, message):
     with pytest.raises(TissueMapError, match=message) as err:
         map_file.load(_write(tmp_path, body))

@@ -197,9 +197,16 @@ def test_two_phase_branches_wait_for_delta():
 )
 def test_bad_parameters_raise_a_typed_error_naming_the_field(cls, values, field):
     good = {
-        "k0": 1.0, "k1": 1.0, "k2": 1.0, "b1": 1.0, "b2": 1.0,
-        "kappa0": 1.0, "kappa1": 1.0, "kappa2": 1.0, "delta": 1e-3,
-    }  # fmt: skip
+        "k0": 1.0,
+        "k1": 1.0,
+        "k2": 1.0,
+        "b1": 1.0,
+        "b2": 1.0,
+        "kappa0": 1.0,
+        "kappa1": 1.0,
+        "kappa2": 1.0,
+        "delta": 1e-3,
+    }
     params = {n: good[n] for n in cls.field_names()} | values
     with pytest.raises(ParameterError, match=field) as info:
         cls(**params)
@@ -229,7 +236,18 @@ def test_area_scaling_scales_forces_not_exponents():
 
 def test_every_model_is_registered():
     assert set(MODELS) == {
-        "kelvin-voigt", "maxwell", "kelvin", "maxwell-kelvin", "wiechert",
-        "generalized-maxwell", "two-phase", "nonlinear-wiechert", "nonlinear-wiechert-n", "qlv",
-        "fractional-wiechert", "nonlinear-fractional-wiechert", "qlv-fung", "qlv-fractional",
-    }  # fmt: skip
+        "kelvin-voigt",
+        "maxwell",
+        "kelvin",
+        "maxwell-kelvin",
+        "wiechert",
+        "generalized-maxwell",
+        "two-phase",
+        "nonlinear-wiechert",
+        "nonlinear-wiechert-n",
+        "qlv",
+        "fractional-wiechert",
+        "nonlinear-fractional-wiechert",
+        "qlv-fung",
+        "qlv-fractional",
+    }

@@ -28,8 +28,9 @@ def test_linear_springs_are_the_generalized_maxwell_closed_form():
 
 
 def test_three_branches_match_the_reference_integrator():
-    mn = NonlinearWiechertN(k0=2.0, kappa0=900.0, k=(0.4, 0.1, 0.2), b=(5000.0, 40.0, 2.0),
-                            kappa=(1500.0, 80.0, 300.0))  # fmt: skip
+    mn = NonlinearWiechertN(
+        k0=2.0, kappa0=900.0, k=(0.4, 0.1, 0.2), b=(5000.0, 40.0, 2.0), kappa=(1500.0, 80.0, 300.0)
+    )
     h = protocols.ramp_hold(4e-3, 750e-3 / 60, 3.0, 1e-3)
     ref = reference_force(mn, h)  # solve_ivp on the virtual points, not the engine
     f = simulate(mn, h).force

@@ -29,8 +29,16 @@ WEDGE = Indenter("wedge", 0.03)
 AREA = 0.02 * 0.02
 
 
-def run(arm="mocap", n=6, indenter=FLAT, history=RAMP_HOLD, tissue=LIVER, contact="tissue",
-        frames_every=100, **grid_kw):  # fmt: skip
+def run(
+    arm="mocap",
+    n=6,
+    indenter=FLAT,
+    history=RAMP_HOLD,
+    tissue=LIVER,
+    contact="tissue",
+    frames_every=100,
+    **grid_kw,
+):
     grid = GridSpec(n, grid_kw.pop("ny", n), grid_kw.pop("cell", 0.02 / n), **grid_kw)
     spec = scene.SceneSpec(arm=arm, indenter=indenter, grid=grid, contact=contact)
     return palpate(Palpation(spec, tissue, history, frames_every=frames_every))
@@ -298,8 +306,9 @@ def test_elements_advance_once_per_step_whatever_mujoco_calls():
     """
     for contact in ("tissue", "mujoco"):
         grid = GridSpec(3, 3, 0.005)
-        sc = scene.build(scene.SceneSpec(arm="mocap", indenter=FLAT, grid=grid, clearance=0.0,
-                                         contact=contact))  # fmt: skip
+        sc = scene.build(
+            scene.SceneSpec(arm="mocap", indenter=FLAT, grid=grid, clearance=0.0, contact=contact)
+        )
         model = sc.compile()
         data = mujoco.MjData(model)
         tissue = sc.tissue(model, LIVER)
@@ -357,8 +366,9 @@ def test_the_stiffest_published_tissue_is_stable_on_every_arm(arm):
     leong = stiffest.specific_params()
     side = 0.006
     h = protocols.ramp_hold(7e-3, 750e-3 / 60, 0.3, 1e-3)
-    rec = run(arm, 6, Indenter("flat", 0.01), history=h, tissue=leong, cell=side / 6,
-              frames_every=0)  # fmt: skip
+    rec = run(
+        arm, 6, Indenter("flat", 0.01), history=h, tissue=leong, cell=side / 6, frames_every=0
+    )
     history = protocols.from_samples(rec.t, np.maximum(rec["depth_m"], 0.0))
     expected = simulate(leong.scaled(side**2), history).force
     on = rec.t > 0.01
@@ -371,8 +381,17 @@ def _leong_on_mujoco_nodes(thickness):
     the element under the punch's depth."""
     leong = library.get("leong-liver").specific_params()
     h = protocols.ramp_hold(7e-3, 750e-3 / 60, 0.3, 1e-3)
-    rec = run("mocap", 6, Indenter("flat", 0.01), history=h, tissue=leong, cell=0.001,
-              frames_every=0, contact="mujoco", thickness=thickness)  # fmt: skip
+    rec = run(
+        "mocap",
+        6,
+        Indenter("flat", 0.01),
+        history=h,
+        tissue=leong,
+        cell=0.001,
+        frames_every=0,
+        contact="mujoco",
+        thickness=thickness,
+    )
     history = protocols.from_samples(rec.t, np.maximum(rec["depth_m"], 0.0))
     return rec, simulate(leong.scaled(0.006**2), history).force
 
@@ -387,8 +406,11 @@ def test_the_stiffest_published_tissue_is_stable_on_the_mujoco_node_path():
     assert np.abs(rec["force_N"] - expected)[on].max() <= 0.02 * expected.max()
 
 
-@pytest.mark.xfail(strict=True, reason="known bug (docs/mutation.md): the MuJoCo-node path "
-                   "loses the contact of a stiff tissue on light nodes")  # fmt: skip
+@pytest.mark.xfail(
+    strict=True,
+    reason="known bug (docs/mutation.md): the MuJoCo-node path "
+    "loses the contact of a stiff tissue on light nodes",
+)
 def test_the_mujoco_node_path_holds_a_stiff_tissue_on_light_nodes():
     """The same press on a 12 mm thick patch (node mass 1.3e-5 kg): the module promises
     stability for any k_t h^2 / m, and with the node damping left out the force holds
@@ -405,8 +427,10 @@ def test_the_arm_feels_the_tissue_stiffness_implicitly():
     carry the contact stiffness through the indenter body's Jacobian (achieved 4.6e-8 of
     the largest entry: coefficients are written from one step's configuration and used
     in the next)."""
-    session = Session(scene.SceneSpec(arm="psm", indenter=SPHERE, grid=GridSpec(8, 8, 0.0025),
-                                      clearance=5e-4), LIVER)  # fmt: skip
+    session = Session(
+        scene.SceneSpec(arm="psm", indenter=SPHERE, grid=GridSpec(8, 8, 0.0025), clearance=5e-4),
+        LIVER,
+    )
     h = protocols.ramp_hold(2e-3, 750e-3 / 60, 0.05, 1e-3)
     path = ContactPath.press(h, (0.001, 0.0), 5e-4, session.timestep)
     from tissuesim.drivers.planned_arm import PlannedArmDriver
@@ -414,8 +438,9 @@ def test_the_arm_feels_the_tissue_stiffness_implicitly():
     session.run(PlannedArmDriver(path), frames_every=0)
     m, d, tissue = session.model, session.data, session.tissue
     mujoco.mj_forward(m, d)  # the tendon Jacobians of the last coefficients
-    ids = [m.tendon(n).id for n in ("tissue/implicit_fz", "tissue/implicit_tx",
-                                     "tissue/implicit_ty")]  # fmt: skip
+    ids = [
+        m.tendon(n).id for n in ("tissue/implicit_fz", "tissue/implicit_tx", "tissue/implicit_ty")
+    ]
     ten_J = d.ten_J.reshape(m.ntendon, m.nv)[ids]
     jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     mujoco.mj_jacBodyCom(m, d, jacp, jacr, tissue.body)
@@ -444,8 +469,21 @@ def test_cli_palpate_writes_csv_plot_and_summary(tmp_path, monkeypatch, capsys):
 
 def test_cli_palpate_mujoco_contact(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    argv = ["palpate", "--arm", "mocap", "--grid", "4", "--hold", "0.2s", "--json",
-            "--contact", "mujoco", "--rerun", "off", "--no-plot"]  # fmt: skip
+    argv = [
+        "palpate",
+        "--arm",
+        "mocap",
+        "--grid",
+        "4",
+        "--hold",
+        "0.2s",
+        "--json",
+        "--contact",
+        "mujoco",
+        "--rerun",
+        "off",
+        "--no-plot",
+    ]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     single = simulate(LIVER.scaled(AREA), protocols.ramp_hold(4e-3, 100e-3 / 60, 0.2, 1e-3))

@@ -48,14 +48,21 @@ def fitted(tmp_path_factory):
     Kelvin-Voigt. Returns (rows, summary, spec)."""
     tmp = tmp_path_factory.mktemp("population")
     rng = np.random.default_rng(20261214)
-    lines = ["seed = 0", "[population]", 'model = "kelvin-voigt"', "starts = 2",
-             "[population.materials]"]  # fmt: skip
+    lines = [
+        "seed = 0",
+        "[population]",
+        'model = "kelvin-voigt"',
+        "starts = 2",
+        "[population.materials]",
+    ]
     for material, specimens in TRUE.items():
         for name, (k, b) in specimens.items():
             _write_specimen(tmp / f"{name}.csv", k, b, rng)
         lines.append(f'"{material}" = ["{material[-1]}*.csv"]')
-    lines += [f'"ecoflex-00-30" = ["{DATA}/EF30_0T_A*.csv"]',
-              f'"ecoflex-00-10" = ["{DATA}/EF10_0T_A*.csv"]']  # fmt: skip
+    lines += [
+        f'"ecoflex-00-30" = ["{DATA}/EF30_0T_A*.csv"]',
+        f'"ecoflex-00-10" = ["{DATA}/EF10_0T_A*.csv"]',
+    ]
     (tmp / "population.toml").write_text("\n".join(lines) + "\n")
     spec = load(tmp / "population.toml")
     summary = run_sweep(list(spec.tasks), InProcess(), SweepFolder(tmp / "out"), spec.text, {})
@@ -67,11 +74,12 @@ def test_every_specimen_alone_and_every_material_pooled_is_one_fit(fitted):
     assert all(r["status"] == "ok" for r in rows)
     kinds = [(r["in.material"], r["in.fit"]) for r in rows]
     assert sorted(kinds) == sorted(
-        [("synthetic-a", "specimen")] * 3 + [("synthetic-b", "specimen")] * 2
-        + [("ecoflex-00-30", "specimen")] * 3 + [("ecoflex-00-10", "specimen")] * 2
-        + [(m, "pooled") for m in ("synthetic-a", "synthetic-b", "ecoflex-00-30",
-                                   "ecoflex-00-10")]
-    )  # fmt: skip
+        [("synthetic-a", "specimen")] * 3
+        + [("synthetic-b", "specimen")] * 2
+        + [("ecoflex-00-30", "specimen")] * 3
+        + [("ecoflex-00-10", "specimen")] * 2
+        + [(m, "pooled") for m in ("synthetic-a", "synthetic-b", "ecoflex-00-30", "ecoflex-00-10")]
+    )
     pooled = next(r for r in rows if r["in.fit"] == "pooled" and r["in.material"] == "synthetic-a")
     assert pooled["in.specimens"] == ["a1", "a2", "a3"] and len(pooled["in.sha256"]) == 3
 
@@ -95,8 +103,11 @@ def test_pooled_parameters_are_the_peak_weighted_mean_of_the_specimens(fitted):
     rows, summary, spec = fitted
     for material in TRUE:
         m = summary["kelvin-voigt"][material]
-        peaks = {r["in.specimen"]: r for r in rows
-                 if r["in.fit"] == "specimen" and r["in.material"] == material}  # fmt: skip
+        peaks = {
+            r["in.specimen"]: r
+            for r in rows
+            if r["in.fit"] == "specimen" and r["in.material"] == material
+        }
         w = np.array([1.0 / _peak(r, spec.path.parent) ** 2 for r in peaks.values()])
         for p in ("k", "b"):
             own = np.array([m["by_specimen"][n]["params"][p] for n in peaks])

@@ -170,8 +170,9 @@ def test_a_live_stream_continues_the_step_timeline_across_pieces(tmp_path, monke
     rrd = tmp_path / "run.rrd"
     spec = SceneSpec(arm="mocap", indenter=Indenter("flat", 0.03), grid=GridSpec(2, 2, 0.01))
     specific = library.get("beef-liver-nonlinear-specific").specific_params()
-    job = Palpation(spec, specific, protocols.ramp_hold(2e-3, 750e-3 / 60, 0.2, 1e-3),
-                    frames_every=20)  # fmt: skip
+    job = Palpation(
+        spec, specific, protocols.ramp_hold(2e-3, 750e-3 / 60, 0.2, 1e-3), frames_every=20
+    )
     with rerun_log.Recorder(rerun_log.Target("save", rrd), "palpate", {}) as log:
         rec = palpate(job, stream=log.palpation, stream_every=100)
         log.palpation(rec)
@@ -188,8 +189,10 @@ def test_spawn_without_a_display_saves_instead(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.chdir(tmp_path)
-    assert main(["palpate", "--arm", "mocap", "--grid", "2", "--hold", "0.1s",
-                 "--rerun", "spawn"]) == 0  # fmt: skip
+    assert (
+        main(["palpate", "--arm", "mocap", "--grid", "2", "--hold", "0.1s", "--rerun", "spawn"])
+        == 0
+    )
     assert "no display" in capsys.readouterr().err
     assert (tmp_path / "tissuesim-out" / "palpate.rrd").stat().st_size > 0
 
@@ -211,8 +214,9 @@ def test_off_records_nothing_and_never_loads_rerun(tmp_path):
         "rc = main(['palpate', '--arm', 'mocap', '--grid', '2', '--hold', '0.1s', '--rerun',"
         " 'off', '--no-plot']); print(rc, 'rerun' in sys.modules)"
     )
-    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=120)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert out.stdout.split()[-2:] == ["0", "False"], out.stderr
     assert (tmp_path / "tissuesim-out" / "palpate.csv").is_file()
     assert not list(tmp_path.rglob("*.rrd"))

@@ -66,8 +66,9 @@ def test_a_force_target_stops_shallower_on_a_stiffer_point():
     """Force target 4 mN: every hold is at least the target and at most 15 % above it (the
     low-passed reading lags the exponential rise: achieved 9 to 12 %), and the point on the 8.2x
     disc stops shallower than those beside it."""
-    job = RasterScan(spec(), DISC, cols=3, rows=1, spacing=4e-3, depth=None, force=4e-3,
-                     max_depth=3e-3)  # fmt: skip
+    job = RasterScan(
+        spec(), DISC, cols=3, rows=1, spacing=4e-3, depth=None, force=4e-3, max_depth=3e-3
+    )
     r = run_raster(job)
     assert np.all(r.map.force >= 4e-3) and np.all(r.map.force <= 1.15 * 4e-3)
     assert r.map.depth[1] < 0.8 * min(r.map.depth[0], r.map.depth[2])
@@ -79,8 +80,9 @@ def test_the_sensor_reads_in_resolution_steps_and_a_reread_is_the_same_run():
     """The thesis's sensor: every reading a multiple of 2.5 mN; its error has the standard
     deviation of noise plus quantisation, ``sqrt(s^2 + q^2 / 12)`` = 2.60 mN (achieved 2.51;
     bound 10 %); and :func:`remeasure` with the run's seed reproduces it exactly."""
-    r = run_raster(RasterScan(spec(), LIVER, cols=2, rows=1, spacing=6e-3,
-                              sensor=THESIS_SENSOR, seed=5))  # fmt: skip
+    r = run_raster(
+        RasterScan(spec(), LIVER, cols=2, rows=1, spacing=6e-3, sensor=THESIS_SENSOR, seed=5)
+    )
     reading = r.recording["force_measured_N"]
     steps = reading / OPTOFORCE_RESOLUTION
     assert np.abs(steps - np.round(steps)).max() <= 1e-9
@@ -92,8 +94,13 @@ def test_the_sensor_reads_in_resolution_steps_and_a_reread_is_the_same_run():
     assert np.array_equal(again.recording["force_measured_N"], reading)
     assert np.array_equal(again.map.stiffness, r.map.stiffness)
     with pytest.raises(ProtocolError, match="depth-target"):
-        remeasure(run_raster(RasterScan(spec(), LIVER, cols=1, rows=1, depth=None,
-                                        force=3e-3, max_depth=3e-3)), IDEAL_SENSOR, 0)  # fmt: skip
+        remeasure(
+            run_raster(
+                RasterScan(spec(), LIVER, cols=1, rows=1, depth=None, force=3e-3, max_depth=3e-3)
+            ),
+            IDEAL_SENSOR,
+            0,
+        )
 
 
 def test_sliding_at_constant_depth_keeps_the_depth_and_finds_the_disc():
@@ -127,8 +134,9 @@ def test_sliding_at_constant_force_holds_it_with_the_chapter_5_controller():
     (its gain, the thesis's LMI design, is about 1 m/s per N: 1.25 mm/s of depth change
     costs about 1.3 mN), within 2.5 mN (achieved 1.74 mN); the probe rides shallower over
     the disc (achieved 1.81 mm against 2.86 mm)."""
-    job = SlidingScan(spec(), DISC, cols=7, rows=1, spacing=2.2e-3, depth=None, force=4e-3,
-                      max_depth=3e-3)  # fmt: skip
+    job = SlidingScan(
+        spec(), DISC, cols=7, rows=1, spacing=2.2e-3, depth=None, force=4e-3, max_depth=3e-3
+    )
     r = run_sliding(job)
     rec = r.recording
     on = (rec["scan_phase"] == ScanPhase.SLIDE) & (rec["force_desired_N"] == 4e-3)
@@ -171,9 +179,26 @@ def test_a_bad_scan_is_refused_before_it_runs(kw, message):
 # -------------------------------------------------------------------- CLI
 def test_cli_scan_writes_the_map_the_trace_and_the_truth(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    argv = ["scan", "--arm", "mocap", "--points", "3", "--spacing", "3mm", "--hold", "0.1s",
-            "--tissue-map", "liver-metastasis", "--out", "m.csv", "--plot", "m.png",
-            "--trace", "t.csv", "--json"]  # fmt: skip
+    argv = [
+        "scan",
+        "--arm",
+        "mocap",
+        "--points",
+        "3",
+        "--spacing",
+        "3mm",
+        "--hold",
+        "0.1s",
+        "--tissue-map",
+        "liver-metastasis",
+        "--out",
+        "m.csv",
+        "--plot",
+        "m.png",
+        "--trace",
+        "t.csv",
+        "--json",
+    ]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["detection"]["found"] and out["ground_truth"]["region"] == "metastasis"
@@ -191,8 +216,21 @@ def test_cli_palpate_takes_a_tissue_map(tmp_path, capsys, monkeypatch):
     """The 30 mm punch over the whole patch: the metastasis (4 mm disc, 8.2x, 3.1 % of the
     area) raises the force by about its excess share (achieved +23 %; 3.1 % x 7.2 = 22.6 %)."""
     monkeypatch.chdir(tmp_path)
-    base = ["palpate", "--arm", "mocap", "--grid", "16", "--hold", "0.1s", "--no-plot",
-            "--rerun", "off", "--out", "p.csv", "--json"]  # fmt: skip
+    base = [
+        "palpate",
+        "--arm",
+        "mocap",
+        "--grid",
+        "16",
+        "--hold",
+        "0.1s",
+        "--no-plot",
+        "--rerun",
+        "off",
+        "--out",
+        "p.csv",
+        "--json",
+    ]
     assert main(base) == 0
     plain = json.loads(capsys.readouterr().out)
     assert main([*base, "--tissue-map", "liver-metastasis"]) == 0

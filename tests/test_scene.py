@@ -42,8 +42,7 @@ def test_every_arm_indenter_and_contact_mode_palpates_one_second_cleanly(arm, co
     h = protocols.ramp_hold(1e-3, 100e-3 / 60, 0.4, 1e-3)
     for kind in KINDS:
         grid = GridSpec(8, 8, 5e-4)
-        spec = scene.SceneSpec(arm=arm, indenter=Indenter.default(kind), grid=grid,
-                               contact=contact)  # fmt: skip
+        spec = scene.SceneSpec(arm=arm, indenter=Indenter.default(kind), grid=grid, contact=contact)
         rec = palpate(Palpation(spec, tissue, h))
         assert rec.t[-1] == pytest.approx(1.0, abs=1e-9)
         assert np.all(np.isfinite(rec.values)) and rec["force_N"][-1] > 0
@@ -134,9 +133,12 @@ def test_warnings_are_errors():
 
 @pytest.mark.parametrize(
     ("kw", "message"),
-    [({"arm": "kuka"}, "unknown arm"), ({"patch_size": (0.0, 0.02)}, "patch sides"),
-     ({"clearance": -1.0}, "clearance")],
-)  # fmt: skip
+    [
+        ({"arm": "kuka"}, "unknown arm"),
+        ({"patch_size": (0.0, 0.02)}, "patch sides"),
+        ({"clearance": -1.0}, "clearance"),
+    ],
+)
 def test_bad_specs(kw, message):
     with pytest.raises(SceneError, match=message):
         scene.build(scene.SceneSpec(**kw))

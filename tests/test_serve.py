@@ -155,8 +155,10 @@ def test_teleop_takes_an_external_master_in_dvrk_json(work, capsys):
         felt.append(c.latest["operating_state"]["State"])
 
     thread = _client(script, errors)
-    argv = ("teleop --operator udp --format dvrk-json --slave lumped --duration 1.2s "
-            "--out u.csv --no-plot --json").split()  # fmt: skip
+    argv = (
+        "teleop --operator udp --format dvrk-json --slave lumped --duration 1.2s "
+        "--out u.csv --no-plot --json"
+    ).split()
     assert main(argv) == 0
     thread.join(JOIN)
     assert not thread.is_alive() and not errors

@@ -58,9 +58,11 @@ def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
             lo, hi = shapes._pressed_interval(*args, px, py, dx, dy)
             assert lo <= 0.0 <= hi
             reach = 0.01
-            assert min(hi, reach) == pytest.approx(_bisected_end(args, px, py, dx, dy, reach),
-                                                   abs=1e-12)  # fmt: skip
-            assert max(lo, -reach) == pytest.approx(_bisected_end(args, px, py, dx, dy, -reach),
-                                                    abs=1e-12)  # fmt: skip
+            assert min(hi, reach) == pytest.approx(
+                _bisected_end(args, px, py, dx, dy, reach), abs=1e-12
+            )
+            assert max(lo, -reach) == pytest.approx(
+                _bisected_end(args, px, py, dx, dy, -reach), abs=1e-12
+            )
             checked += 1
     assert checked > 100  # lines through a pressed point: achieved 232, 198, 232, 236

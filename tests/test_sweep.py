@@ -188,16 +188,18 @@ def test_a_palpation_run_is_its_job_and_gives_the_rows_and_files_the_command_gav
     assert [r.status for r, _ in jobs] == ["ok", "ok", "failed", "failed"]
     assert "use --force" in jobs[2][0].error and "no reference area" in jobs[3][0].error
     for (job, files), (command, twin) in zip(jobs, commands, strict=True):
-        assert (job.status, job.error, untimed(job)) == (command.status, command.error,
-                                                        untimed(command))  # fmt: skip
+        assert (job.status, job.error, untimed(job)) == (
+            command.status,
+            command.error,
+            untimed(command),
+        )
         assert sorted(files) == sorted(twin)
         for name in ("palpate.csv", "stderr.txt"):
             assert files.get(name) == twin.get(name), name
         if job.status == "ok":
             assert files["palpate.png"][:8] == b"\x89PNG\r\n\x1a\n" and files["palpate.rrd"]
             summary = json.loads(files["summary.json"])
-            assert summary == {**json.loads(twin["summary.json"]),
-                               **{k: summary[k] for k in TIMED}}  # fmt: skip
+            assert summary == {**json.loads(twin["summary.json"]), **{k: summary[k] for k in TIMED}}
     assert b"warning: depth 4.5 mm is beyond" in jobs[1][1]["stderr.txt"]
 
 
@@ -209,10 +211,20 @@ def test_a_killed_sweep_restarted_runs_only_the_missing_rows(tmp_path):
     spec = tmp_path / "spec.toml"
     spec.write_text(SLOW)
     out = tmp_path / "out"
-    argv = [sys.executable, "-m", "tissuesim", "sweep", str(spec), "--out-dir", str(out),
-            "--workers", "1"]  # fmt: skip
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)  # fmt: skip
+    argv = [
+        sys.executable,
+        "-m",
+        "tissuesim",
+        "sweep",
+        str(spec),
+        "--out-dir",
+        str(out),
+        "--workers",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     deadline = time.monotonic() + 120
     while len(list(out.glob("runs/*/row.json"))) < 2:
         assert proc.poll() is None, "the sweep ended before it could be killed"
@@ -226,8 +238,9 @@ def test_a_killed_sweep_restarted_runs_only_the_missing_rows(tmp_path):
 
     code, report = sweep(tmp_path, SLOW, "--workers", "1")
     assert code == 0 and report["skipped"] == len(done) and report["ran"] == 6 - len(done)
-    assert {p.parent.name: p.read_bytes() for p in out.glob("runs/*/row.json")
-            if p.parent.name in done} == done  # fmt: skip
+    assert {
+        p.parent.name: p.read_bytes() for p in out.glob("runs/*/row.json") if p.parent.name in done
+    } == done
     rows = rows_of(tmp_path)
     assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
     assert [p.name for p in out.rglob(".*")] == []  # whatever the kill left, none stays
@@ -265,10 +278,22 @@ def _outcome(status: str, outputs: dict, error: str | None = None) -> Outcome:
     return Outcome(status, error, outputs, {}, 0.5, "host", {"python": "3", "numpy": "2"})
 
 
-SCHEMA_TASKS = [Task("m:f", {"n": n, "rate": f"{n}mm/s", "flag": n % 2 == 0,
-                             "points": n if n < 3 else "3x4",
-                             **({"indenter-size": "3mm"} if n == 3 else {})}, 7, n, "/")
-                for n in range(4)]  # fmt: skip
+SCHEMA_TASKS = [
+    Task(
+        "m:f",
+        {
+            "n": n,
+            "rate": f"{n}mm/s",
+            "flag": n % 2 == 0,
+            "points": n if n < 3 else "3x4",
+            **({"indenter-size": "3mm"} if n == 3 else {}),
+        },
+        7,
+        n,
+        "/",
+    )
+    for n in range(4)
+]
 """Inputs as a spec gives them: numbers, text, flags, a mixture, one set by a case only."""
 
 
@@ -283,13 +308,27 @@ def test_the_table_s_column_types_are_fixed_by_the_spec_not_by_the_outcomes():
     ok = [table.row(t, _outcome("ok", {"peak_N": t.index, "note": "x"})) for t in SCHEMA_TASKS]
     failed = [table.row(t, _outcome("failed", {}, "unknown tissue")) for t in SCHEMA_TASKS]
     mixed = [ok[0], failed[1], {**ok[2], "out.peak_N": 2.5}]
-    tables = {"ok": table.build(ok, inputs), "failed": table.build(failed, inputs),
-              "mixed": table.build(mixed, inputs), "one": table.build(ok[:1], inputs)}  # fmt: skip
-    fixed = {"task_id": pa.string(), "index": pa.int64(), "status": pa.string(),
-             "error": pa.string(), "seed": pa.int64(), "in.n": pa.float64(),
-             "in.rate": pa.string(), "in.flag": pa.bool_(), "wall_time_s": pa.float64(),
-             "host": pa.string(), "version.numpy": pa.string(), "in.points": pa.string(),
-             "in.indenter-size": pa.string()}  # fmt: skip
+    tables = {
+        "ok": table.build(ok, inputs),
+        "failed": table.build(failed, inputs),
+        "mixed": table.build(mixed, inputs),
+        "one": table.build(ok[:1], inputs),
+    }
+    fixed = {
+        "task_id": pa.string(),
+        "index": pa.int64(),
+        "status": pa.string(),
+        "error": pa.string(),
+        "seed": pa.int64(),
+        "in.n": pa.float64(),
+        "in.rate": pa.string(),
+        "in.flag": pa.bool_(),
+        "wall_time_s": pa.float64(),
+        "host": pa.string(),
+        "version.numpy": pa.string(),
+        "in.points": pa.string(),
+        "in.indenter-size": pa.string(),
+    }
     for name, t in tables.items():
         assert {n: t.schema.field(n).type for n in fixed} == fixed, name
     assert tables["ok"]["error"].null_count == 4  # null when ok
@@ -329,12 +368,13 @@ def test_every_table_a_running_sweep_writes_has_the_final_schema(tmp_path, monke
         schemas.append(table.build(rows, inputs).schema.remove_metadata())
 
     monkeypatch.setattr(table, "write", write)
-    tasks = [Task(f"{__name__}:answer", {"n": n, "tag": "x" if n == 4 else n}, 0, i,
-                  str(tmp_path)) for i, n in enumerate((0, 4, 3))]  # fmt: skip
+    tasks = [
+        Task(f"{__name__}:answer", {"n": n, "tag": "x" if n == 4 else n}, 0, i, str(tmp_path))
+        for i, n in enumerate((0, 4, 3))
+    ]
     run_sweep(tasks, LocalEngine(1), SweepFolder(tmp_path / "out"), "", {})
     assert len(schemas) == 4  # after each of the 3 rows, and at the end
-    ins = [{f.name: str(f.type) for f in s if f.name.startswith(("in.", "error"))}
-           for s in schemas]  # fmt: skip
+    ins = [{f.name: str(f.type) for f in s if f.name.startswith(("in.", "error"))} for s in schemas]
     assert all(i == {"error": "string", "in.n": "double", "in.tag": "string"} for i in ins)
 
 

@@ -39,8 +39,13 @@ starts = 2
 @pytest.fixture(scope="module")
 def local_ray(tmp_path_factory):
     library = tmp_path_factory.mktemp("ray-library")  # the workers never see the user's
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-             runtime_env={"env_vars": {"TISSUESIM_LIBRARY": str(library)}})  # fmt: skip
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        logging_level="ERROR",
+        runtime_env={"env_vars": {"TISSUESIM_LIBRARY": str(library)}},
+    )
     yield
     ray.shutdown()
 

@@ -34,8 +34,11 @@ def test_a_grid_is_every_combination_last_axis_fastest():
 
 
 def test_cases_and_draws_multiply_the_grid():
-    raw = {"grid": {"a": [1, 2]}, "case": [{"m": "p", "q": 1}, {"m": "r"}],
-           "random": {"samples": 3, "x": {"low": 0.0, "high": 1.0}}}  # fmt: skip
+    raw = {
+        "grid": {"a": [1, 2]},
+        "case": [{"m": "p", "q": 1}, {"m": "r"}],
+        "random": {"samples": 3, "x": {"low": 0.0, "high": 1.0}},
+    }
     points = Design.from_spec(raw, seed=5).points()
     assert len(points) == 2 * 2 * 3
     # the same three draws are combined with every grid point and case
@@ -44,10 +47,14 @@ def test_cases_and_draws_multiply_the_grid():
 
 
 def test_random_draws_are_seeded_bounded_and_keep_the_unit():
-    samples, axes = parse_random({"samples": 2000,
-                                  "rate": {"low": "20mm/min", "high": "750mm/min", "log": True},
-                                  "grid": {"low": 2, "high": 5, "integer": True},
-                                  "kind": {"choices": ["flat", "sphere"]}})  # fmt: skip
+    samples, axes = parse_random(
+        {
+            "samples": 2000,
+            "rate": {"low": "20mm/min", "high": "750mm/min", "log": True},
+            "grid": {"low": 2, "high": 5, "integer": True},
+            "kind": {"choices": ["flat", "sphere"]},
+        }
+    )
     d = Design(samples=samples, random=tuple(axes.items()), seed=11)
     a, b = d.points(), d.points()
     assert a == b  # the same seed, the same draws
@@ -78,11 +85,10 @@ def test_random_draws_are_seeded_bounded_and_keep_the_unit():
         ({"random": {"samples": 2, "x": {"choices": []}}}, "must not be empty"),
         ({"random": {"samples": 2, "x": {"low": 0, "hi": 1}}}, "unknown key"),
         ({"random": {"samples": 2}}, "at least one option"),
-        ({"grid": {"a": [1]}, "random": {"samples": 1, "a": {"low": 0, "high": 1}}},
-         "two factors"),
+        ({"grid": {"a": [1]}, "random": {"samples": 1, "a": {"low": 0, "high": 1}}}, "two factors"),
         ({"grid": {"a": [1]}, "case": [{"a": 2}]}, "two factors"),
     ],
-)  # fmt: skip
+)
 def test_a_malformed_design_is_refused(raw, message):
     with pytest.raises(SpecError, match=message):
         Design.from_spec(raw, seed=0)
@@ -112,13 +118,18 @@ def test_a_palpate_run_keeps_the_id_it_had_before_it_ran_as_its_job(tmp_path):
     """A folder swept when palpate ran as a command line resumes: the runner, hence the
     run's id and seed, are those of then (the values of that version)."""
     (t,) = spec(tmp_path, 'command = "palpate"\nseed = 1\n[options]\ngrid = 2\n').tasks
-    assert (t.runner, t.id, t.seed) == ("tissuesim.sweep.cli_task:run", "0e000b9a169a5de8",
-                                        1855558160)  # fmt: skip
+    assert (t.runner, t.id, t.seed) == (
+        "tissuesim.sweep.cli_task:run",
+        "0e000b9a169a5de8",
+        1855558160,
+    )
 
 
 # ----------------------------------------------------------- command lines
 def test_options_become_the_command_line_the_user_would_type(tmp_path):
-    s = spec(tmp_path, """
+    s = spec(
+        tmp_path,
+        """
 command = "simulate"
 outputs = ["csv", "plot"]
 [options]
@@ -127,18 +138,35 @@ param = ["k0=1N/m", "k1=1N/m", "b1=1Ns/m"]
 hold = "2.5s"
 [grid]
 rate = ["1mm/s"]
-""")  # fmt: skip
+""",
+    )
     (t,) = s.tasks
-    assert t.payload["argv"] == ["simulate", "--model", "kelvin", "--param", "k0=1N/m",
-                                 "--param", "k1=1N/m", "--param", "b1=1Ns/m", "--hold",
-                                 "2.5s", "--rate", "1mm/s"]  # fmt: skip
+    assert t.payload["argv"] == [
+        "simulate",
+        "--model",
+        "kelvin",
+        "--param",
+        "k0=1N/m",
+        "--param",
+        "k1=1N/m",
+        "--param",
+        "b1=1Ns/m",
+        "--hold",
+        "2.5s",
+        "--rate",
+        "1mm/s",
+    ]
     out = t.payload["out"]
     assert out[:2] == ["--out", "{folder}/simulate.csv"] and "--json" in out
     assert out[out.index("--plot") + 1] == "{folder}/simulate.png"
     assert t.cwd == str(tmp_path.resolve())  # relative paths are the spec's
-    assert t.inputs == {"command": "simulate", "model": "kelvin",
-                        "param": ["k0=1N/m", "k1=1N/m", "b1=1Ns/m"], "hold": "2.5s",
-                        "rate": "1mm/s"}  # fmt: skip
+    assert t.inputs == {
+        "command": "simulate",
+        "model": "kelvin",
+        "param": ["k0=1N/m", "k1=1N/m", "b1=1Ns/m"],
+        "hold": "2.5s",
+        "rate": "1mm/s",
+    }
 
 
 def test_flags_are_written_only_when_true_and_unkept_outputs_are_off(tmp_path):
@@ -150,14 +178,20 @@ def test_flags_are_written_only_when_true_and_unkept_outputs_are_off(tmp_path):
 
 
 def test_a_command_with_a_seed_option_gets_each_runs_seed(tmp_path):
-    s = spec(tmp_path, 'command = "fit"\noutputs = []\n[options]\ncurve = "c.csv"\n'
-                       '[grid]\nmodel = ["kelvin", "maxwell"]\n')  # fmt: skip
+    s = spec(
+        tmp_path,
+        'command = "fit"\noutputs = []\n[options]\ncurve = "c.csv"\n'
+        '[grid]\nmodel = ["kelvin", "maxwell"]\n',
+    )
     for t in s.tasks:
         argv = t.payload["argv"]
         assert argv[argv.index("--seed") + 1] == str(t.seed)
     assert len({t.seed for t in s.tasks}) == 2
-    chosen = spec(tmp_path, 'command = "fit"\noutputs = []\n[options]\ncurve = "c.csv"\n'
-                            '[grid]\nseed = [3, 4]\n', "c.toml")  # fmt: skip
+    chosen = spec(
+        tmp_path,
+        'command = "fit"\noutputs = []\n[options]\ncurve = "c.csv"\n[grid]\nseed = [3, 4]\n',
+        "c.toml",
+    )
     assert [t.seed for t in chosen.tasks] == [3, 4]
     assert [t.payload["argv"].count("--seed") for t in chosen.tasks] == [1, 1]
 
@@ -175,8 +209,7 @@ def test_a_command_with_a_seed_option_gets_each_runs_seed(tmp_path):
         ('command = "simulate"\n[options]\nrate = ["1mm/s"]', "put the list under [grid]"),
         ('command = "simulate"\n[grid]\nprotocol = ["zigzag"]', "invalid choice: 'zigzag'"),
         ('command = "simulate"\n[grid]\ncycles = ["two"]', "invalid int value"),
-        ('command = "simulate"\n[options]\nrate = "1mm/s"\n[grid]\nrate = ["2mm/s"]',
-         "both fixed"),
+        ('command = "simulate"\n[options]\nrate = "1mm/s"\n[grid]\nrate = ["2mm/s"]', "both fixed"),
         ('command = "simulate"\n[grid]\nrate = ["1mm/s", "1mm/s"]', "same inputs"),
         ('command = "simulate"\ngrids = 1', "unknown key 'grids'"),
         ('command = "simulate"\noutputs = ["video"]', "unknown output 'video'"),
@@ -184,7 +217,7 @@ def test_a_command_with_a_seed_option_gets_each_runs_seed(tmp_path):
         ('command = "simulate"\nseed = -1', "seed"),
         ("command = [", "not valid TOML"),
     ],
-)  # fmt: skip
+)
 def test_a_malformed_spec_is_one_clear_error(tmp_path, text, message):
     with pytest.raises(SpecError, match=message.replace("[", r"\[")) as err:
         spec(tmp_path, text)
@@ -196,28 +229,40 @@ def test_a_malformed_spec_is_one_clear_error(tmp_path, text, message):
     ("text", "message"),
     [
         # the issue's case: bare numbers, once rows failed with exit 0
-        ('command = "simulate"\n[grid]\ndepth = [2, 3]',
-         "option 'depth' = 2: --depth: '2' has no unit; write e.g. 2m"),
+        (
+            'command = "simulate"\n[grid]\ndepth = [2, 3]',
+            "option 'depth' = 2: --depth: '2' has no unit; write e.g. 2m",
+        ),
         ('command = "simulate"\n[grid]\ndepth = ["3mm", "2"]', "option 'depth' = '2': "),
         ('command = "simulate"\n[options]\nhold = 2.5', "option 'hold' = 2.5: --hold: '2.5' has"),
         ('command = "palpate"\n[[case]]\nrate = "fast"', "cannot read 'fast' as a number"),
         ('command = "simulate"\n[grid]\ndepth = ["4mmm"]', "unit 'mmm' is not a length unit"),
         ('command = "simulate"\n[grid]\ndepth = ["4s"]', "unit 's' is not a length unit"),
         ('command = "palpate"\n[options]\nlateral = "20N"', "unit 'N' is not a stiffness unit"),
-        ('command = "simulate"\n[random]\nsamples = 3\ndepth = { low = 1, high = 3 }',
-         "option 'depth' = 2.27392: "),  # a range without its unit draws bare numbers
-        ('command = "simulate"\n[random]\nsamples = 40\nhold = { choices = ["1s", "2"] }',
-         "option 'hold' = '2'"),  # found in every draw, not only the first
-        ('command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["k0=1N/m", "k1=1"]',
-         "option 'param' = 'k1=1': --param k1: '1' has no unit"),
+        (
+            'command = "simulate"\n[random]\nsamples = 3\ndepth = { low = 1, high = 3 }',
+            "option 'depth' = 2.27392: ",
+        ),  # a range without its unit draws bare numbers
+        (
+            'command = "simulate"\n[random]\nsamples = 40\nhold = { choices = ["1s", "2"] }',
+            "option 'hold' = '2'",
+        ),  # found in every draw, not only the first
+        (
+            'command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["k0=1N/m", "k1=1"]',
+            "option 'param' = 'k1=1': --param k1: '1' has no unit",
+        ),
         ('command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["k0"]', "NAME=VALUE"),
-        ('command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["q=1N/m"]',
-         "unknown quantity"),
-        ('command = "teleop"\n[grid]\ntarget = ["2mm", "3N", "4s"]',
-         "cannot read '4s' as a length or force"),
+        (
+            'command = "simulate"\n[options]\nmodel = "kelvin"\nparam = ["q=1N/m"]',
+            "unknown quantity",
+        ),
+        (
+            'command = "teleop"\n[grid]\ntarget = ["2mm", "3N", "4s"]',
+            "cannot read '4s' as a length or force",
+        ),
         ('command = "scan"\n[grid]\ntarget-force = ["4mN", "4mm"]', "not a force unit"),
     ],
-)  # fmt: skip
+)
 def test_a_value_the_command_cannot_read_is_one_spec_error(tmp_path, text, message):
     """Every value of every factor is read up front with the units parser the command runs,
     so a malformed one is the spec's error, not a failed row per run."""
@@ -227,7 +272,9 @@ def test_a_value_the_command_cannot_read_is_one_spec_error(tmp_path, text, messa
 
 
 def test_values_the_commands_read_pass_as_they_are(tmp_path):
-    s = spec(tmp_path, """
+    s = spec(
+        tmp_path,
+        """
 command = "teleop"
 [options]
 delay = "20ms"
@@ -237,7 +284,8 @@ hold = ["1s", "1.5s"]
 [random]
 samples = 2
 speed = { low = "60mm/s", high = "120mm/s" }
-""")  # fmt: skip
+""",
+    )
     assert len(s.tasks) == 8
     assert s.tasks[1].payload["argv"][:5] == ["teleop", "--delay", "20ms", "--target", "2mm"]
 
@@ -255,16 +303,22 @@ def test_a_bare_number_in_a_spec_exits_2_before_any_run(tmp_path, capsys):
 
 SWEEPABLE = ("palpate", "scan", "simulate", "fit", "control", "teleop", "tissues")
 CURVE = str(ROOT / "tests" / "data" / "ecoflex-compression-ramp" / "EF30_0T_A1.csv")
-CONTEXT = {("fit", "area"): ["--curve", CURVE], ("fit", "height"): ["--curve", CURVE],
-           ("scan", "max-depth"): ["--target-force", "4mN"],
-           ("scan", "speed"): ["--mode", "sliding"]}  # fmt: skip
+CONTEXT = {
+    ("fit", "area"): ["--curve", CURVE],
+    ("fit", "height"): ["--curve", CURVE],
+    ("scan", "max-depth"): ["--target-force", "4mN"],
+    ("scan", "speed"): ["--mode", "sliding"],
+}
 """Options a command reads only beside another one."""
 
 
 def _text_options(command: str) -> dict:
     parser = cli_task.command_parser(build_parser(), command)
-    return {name: a for name, a in cli_task._options(parser).items()
-            if a.nargs != 0 and a.type is None and not a.choices}  # fmt: skip
+    return {
+        name: a
+        for name, a in cli_task._options(parser).items()
+        if a.nargs != 0 and a.type is None and not a.choices
+    }
 
 
 def test_every_text_option_of_every_sweepable_command_is_classified():
@@ -273,8 +327,10 @@ def test_every_text_option_of_every_sweepable_command_is_classified():
     become a failed row per run."""
     for command in SWEEPABLE:
         for name in _text_options(command):
-            known = any(name in group for group in (cli_task.QUANTITIES, cli_task.NOT_QUANTITIES,
-                                                    cli_task.QUANTITY_LISTS))  # fmt: skip
+            known = any(
+                name in group
+                for group in (cli_task.QUANTITIES, cli_task.NOT_QUANTITIES, cli_task.QUANTITY_LISTS)
+            )
             assert known or name in cli_task.OWNED or name == "param", (
                 f"{command} --{name}: add it to cli_task.QUANTITIES or NOT_QUANTITIES"
             )

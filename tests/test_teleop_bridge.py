@@ -215,16 +215,16 @@ packet = st.one_of(
         st.sampled_from(sorted(KINDS)),
         st.integers(0, 2**32 - 1),
         st.tuples(*[anything] * 6),
-    ),  # well formed, any values  # fmt: skip
+    ),  # well formed, any values
     st.builds(
         _valid, st.sampled_from([1, 2, 3]), st.integers(0, 200), st.tuples(*[finite] * 6)
-    ),  # plausible, often out of range  # fmt: skip
+    ),  # plausible, often out of range
     st.builds(
         lambda b, i, x: b[:i] + bytes([b[i] ^ x]) + b[i + 1 :],
         st.just(encode_command("servo_cp", 5, (0.0, 0.0, -0.08, 0.0, 0.0, 0.0))),
         st.integers(0, COMMAND_SIZE - 1),
         st.integers(1, 255),
-    ),  # one byte flipped  # fmt: skip
+    ),  # one byte flipped
     st.just(b"\x00" * 3000),  # oversized
 )
 
@@ -232,20 +232,37 @@ packet = st.one_of(
 # commands near the workspace's edge (base frame; joints about home; forces about the limit),
 # some inside it and some not
 command = st.one_of(
-    st.tuples(st.just("servo_cp"), st.tuples(st.floats(-0.004, 0.004), st.floats(-0.004, 0.004),
-                                              st.floats(-0.088, -0.080), *[st.just(0.0)] * 3)),
-    st.tuples(st.just("servo_jp"),
-              st.tuples(*[st.floats(-0.05, 0.05)] * 2, st.floats(0.075, 0.086),
-                        *[st.floats(-0.5, 0.5)] * 3)),
+    st.tuples(
+        st.just("servo_cp"),
+        st.tuples(
+            st.floats(-0.004, 0.004),
+            st.floats(-0.004, 0.004),
+            st.floats(-0.088, -0.080),
+            *[st.just(0.0)] * 3,
+        ),
+    ),
+    st.tuples(
+        st.just("servo_jp"),
+        st.tuples(
+            *[st.floats(-0.05, 0.05)] * 2, st.floats(0.075, 0.086), *[st.floats(-0.5, 0.5)] * 3
+        ),
+    ),
     st.tuples(st.just("servo_cf"), st.tuples(*[st.floats(-8.0, 8.0)] * 3, *[st.just(0.0)] * 3)),
     st.tuples(st.just("hold"), st.just((0.0,) * 6)),
-)  # fmt: skip
+)
 
 
-@settings(derandomize=True, database=None, max_examples=25, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
-@given(st.lists(st.tuples(st.integers(1, 50), command), min_size=5, max_size=30),
-       st.lists(st.tuples(st.integers(1, 50), packet), max_size=30))  # fmt: skip
+@settings(
+    derandomize=True,
+    database=None,
+    max_examples=25,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    st.lists(st.tuples(st.integers(1, 50), command), min_size=5, max_size=30),
+    st.lists(st.tuples(st.integers(1, 50), packet), max_size=30),
+)
 def test_hostile_packets_never_move_the_arm_outside_its_limits_and_are_counted(stream, noise):
     """A client streams commands near the workspace's edge (increasing sequence numbers) and,
     from the same address (the worst case: a spoofed peer), hostile datagrams."""
@@ -346,8 +363,11 @@ def test_each_check_refuses_what_it_should_and_names_it():
         finally:
             other.close()
         assert {r: bridge.counts[r] for r in REASONS if bridge.counts[r]} == {
-            "stale": 1, "foreign": 1, "out_of_range": 1, "oversized": 1,
-        }  # fmt: skip
+            "stale": 1,
+            "foreign": 1,
+            "out_of_range": 1,
+            "oversized": 1,
+        }
         assert bridge.counts["accepted"] == 1
 
 

@@ -32,8 +32,22 @@ def work(tmp_path, monkeypatch):
 
 
 def test_a_lumped_run_writes_the_traces_and_judges_the_run(work, capsys):
-    argv = ["teleop", "--slave", "lumped", "--architecture", "passive", "--delay", "20ms",
-            "--hold", "0.5s", "--out", "t.csv", "--plot", "t.png", "--json"]  # fmt: skip
+    argv = [
+        "teleop",
+        "--slave",
+        "lumped",
+        "--architecture",
+        "passive",
+        "--delay",
+        "20ms",
+        "--hold",
+        "0.5s",
+        "--out",
+        "t.csv",
+        "--plot",
+        "t.png",
+        "--json",
+    ]
     assert main(argv) == 0
     out, err = capsys.readouterr()
     summary = strict(out)
@@ -64,8 +78,19 @@ def test_a_psm_run_records_the_session_and_the_teleoperation(work, capsys):
 
 
 def test_an_external_master_that_never_comes_leaves_the_arm_where_it_was(work, capsys):
-    argv = ["teleop", "--operator", "udp", "--slave", "lumped", "--duration", "0.2s",
-            "--out", "u.csv", "--no-plot", "--json"]  # fmt: skip
+    argv = [
+        "teleop",
+        "--operator",
+        "udp",
+        "--slave",
+        "lumped",
+        "--duration",
+        "0.2s",
+        "--out",
+        "u.csv",
+        "--no-plot",
+        "--json",
+    ]
     assert main(argv) == 0
     out, err = capsys.readouterr()
     summary = strict(out)  # no NaN, no Infinity (a swing with no hold is null)
@@ -79,8 +104,18 @@ def test_an_external_master_that_never_comes_leaves_the_arm_where_it_was(work, c
 
 
 def test_the_study_prints_both_phases_beside_the_thesis(work, capsys):
-    argv = ["teleop", "--study", "both", "--participants", "200", "--depth-scale", "30",
-            "--hold", "1s", "--json"]  # fmt: skip
+    argv = [
+        "teleop",
+        "--study",
+        "both",
+        "--participants",
+        "200",
+        "--depth-scale",
+        "30",
+        "--hold",
+        "1s",
+        "--json",
+    ]
     assert main(argv) == 0
     phases = json.loads(capsys.readouterr().out)
     assert [p["phase"] for p in phases] == ["phase1", "phase2"]

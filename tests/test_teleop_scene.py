@@ -113,8 +113,14 @@ def test_crtk_queries_agree_with_the_kinematics(session):
     _run(session, 0.01, controller)
     # MuJoCo's site against Pinocchio's forward kinematics: two paths to the contact point
     assert np.allclose(seen["cp"], seen["fk"], atol=1e-9)
-    assert seen["names"] == ("outer_yaw", "outer_pitch", "insertion", "tool_roll",
-                             "wrist_pitch", "wrist_yaw")  # fmt: skip
+    assert seen["names"] == (
+        "outer_yaw",
+        "outer_pitch",
+        "insertion",
+        "tool_roll",
+        "wrist_pitch",
+        "wrist_yaw",
+    )
 
 
 def test_servo_cp_presses_and_measured_cf_is_the_tissue_force(session):
@@ -126,8 +132,13 @@ def test_servo_cp_presses_and_measured_cf_is_the_tissue_force(session):
         p = log[0] + np.array([0.0, 0.0, -min(k * 5e-6, 2.5e-3)])  # from 0.5 mm above to 2 mm in
         psm.servo_cp(p)
         if k == 1000:
-            log.append((psm.measured_cp()[:3, 3].copy(), psm.measured_cf().copy(),
-                        psm.session.tissue.reaction))  # fmt: skip
+            log.append(
+                (
+                    psm.measured_cp()[:3, 3].copy(),
+                    psm.measured_cf().copy(),
+                    psm.session.tissue.reaction,
+                )
+            )
 
     _run(session, 1.0, controller)
     p, wrench, reaction = log[1]

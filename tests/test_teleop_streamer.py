@@ -167,8 +167,11 @@ def _dvrk(kind: str, values) -> bytes:
     """A command in the dVRK's shapes (the test's own encoder, from the streamer's docs)."""
     v = list(values)
     if kind == "servo_cp":
-        message = {"servo_cp": {"Goal": {"Rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-                                         "Translation": v[:3]}}}  # fmt: skip
+        message = {
+            "servo_cp": {
+                "Goal": {"Rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "Translation": v[:3]}
+            }
+        }
     elif kind == "servo_jp":
         message = {"servo_jp": {"Goal": v}}
     elif kind == "servo_cf":
@@ -181,10 +184,11 @@ def _dvrk(kind: str, values) -> bytes:
 anything = st.floats(allow_nan=True, allow_infinity=True)  # json.dumps writes NaN, Infinity
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=10),
-    lambda inner: st.lists(inner, max_size=6) | st.dictionaries(st.text(max_size=10), inner,
-                                                                 max_size=4),
+    lambda inner: (
+        st.lists(inner, max_size=6) | st.dictionaries(st.text(max_size=10), inner, max_size=4)
+    ),
     max_leaves=20,
-)  # fmt: skip
+)
 names = st.sampled_from(["servo_cp", "servo_jp", "servo_cf", "hold", "move_jp", "servo_JP", ""])
 hostile = st.one_of(
     st.binary(max_size=1100),  # noise
@@ -195,7 +199,7 @@ hostile = st.one_of(
         names,
         st.integers(0, 8),
         anything,
-    ),  # wrong lengths, NaN, inf  # fmt: skip
+    ),  # wrong lengths, NaN, inf
     st.builds(
         lambda k, x: _dvrk(k, (x,) * 6),
         st.sampled_from(["servo_cp", "servo_jp", "servo_cf"]),
@@ -206,22 +210,29 @@ hostile = st.one_of(
         st.just(_dvrk("servo_cp", (0.0, 0.0, -0.08))),
         st.integers(0, 40),
         st.integers(1, 255),
-    ),  # one byte flipped  # fmt: skip
+    ),  # one byte flipped
     st.builds(
         lambda a, b: a[:-1] + b", " + b[1:],
         st.builds(_dvrk, names, st.just((0.0,) * 6)),
         st.builds(_dvrk, names, st.just((0.0,) * 6)),
-    ),  # several keys  # fmt: skip
+    ),  # several keys
     st.just(b'{"hold": "' + b" " * 2000 + b'"}'),  # oversized
 )
 
 DEPTH = 0.001  # [m] the "measured depth" of the fuzz (the box's floor below the surface)
 
 
-@settings(derandomize=True, database=None, max_examples=25, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
-@given(st.lists(st.tuples(st.integers(1, 50), command), min_size=5, max_size=30),
-       st.lists(st.tuples(st.integers(1, 50), hostile), max_size=30))  # fmt: skip
+@settings(
+    derandomize=True,
+    database=None,
+    max_examples=25,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(
+    st.lists(st.tuples(st.integers(1, 50), command), min_size=5, max_size=30),
+    st.lists(st.tuples(st.integers(1, 50), hostile), max_size=30),
+)
 def test_no_json_datagram_raises_leaves_the_limits_or_stops_the_state_stream(stream, noise):
     """A dVRK client streams commands near the workspace's edge and, from the same address
     (a spoofed peer: the worst case), hostile datagrams."""
@@ -302,8 +313,17 @@ def test_each_refusal_is_named():
 def test_a_state_that_is_not_finite_is_sent_as_null_and_not_valid():
     from tissuesim.teleop.packets import State
 
-    state = State("following", 1, 1, 0.1, (0.0, 0.0, math.nan), (0.0, 0.0, math.inf), (0.0,) * 6,
-                  (0.0, 0.0, 0.0), 0)  # fmt: skip
+    state = State(
+        "following",
+        1,
+        1,
+        0.1,
+        (0.0, 0.0, math.nan),
+        (0.0, 0.0, math.inf),
+        (0.0,) * 6,
+        (0.0, 0.0, 0.0),
+        0,
+    )
     datagrams = DvrkJson(master=True).encode(state)
 
     def refuse(name):

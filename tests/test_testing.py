@@ -63,8 +63,10 @@ def test_the_same_grade_is_close_and_the_other_is_not(ef30):
     for name in ("EF30_0T_A2", "EF30_0T_A3"):  # RMSE 0.48 and 0.56 %, max 0.77 and 1.14 %
         testing.assert_force_curve_close(
             testing.compare_curve(ef30.model, testing.measured_curve(f"ecoflex-specimens/{name}")),
-            testing.measured_curve(f"ecoflex-specimens/{name}"), rmse=0.01, max=0.02,
-        )  # fmt: skip
+            testing.measured_curve(f"ecoflex-specimens/{name}"),
+            rmse=0.01,
+            max=0.02,
+        )
     ef10 = testing.measured_curve("ecoflex-specimens/EF10_0T_A1")
     cmp = testing.compare_curve(ef30.model, ef10)
     with pytest.raises(AssertionError) as info:  # RMSE 48.6 %, max 88 % of peak

@@ -234,13 +234,33 @@ def _contact(net, s_history, dt, jumps=()):
     out = []
     for k, s in enumerate(s_history):
         h = 0.0 if k == 0 or k in jumps else dt
-        code = kernel.contact_advance(np.ascontiguousarray(s), h, e.pe, e.pb, e.pid, e.gated,
-                                      e.se, e.sb, touch, totals, scratch)  # fmt: skip
+        code = kernel.contact_advance(
+            np.ascontiguousarray(s),
+            h,
+            e.pe,
+            e.pb,
+            e.pid,
+            e.gated,
+            e.se,
+            e.sb,
+            touch,
+            totals,
+            scratch,
+        )
         assert code == 0
         assert totals[0] == e.force.sum() and totals[1] == e.x0.max()
-        out.append(_Step(e.x0.copy(), e.force.copy(), touch.copy(), e.tangent_stiffness().copy(),
-                         e.rate.copy(), e.d.copy(), e.branch_forces.copy(),
-                         scratch[-1].copy()))  # fmt: skip
+        out.append(
+            _Step(
+                e.x0.copy(),
+                e.force.copy(),
+                touch.copy(),
+                e.tangent_stiffness().copy(),
+                e.rate.copy(),
+                e.d.copy(),
+                e.branch_forces.copy(),
+                scratch[-1].copy(),
+            )
+        )
     return out
 
 
@@ -249,9 +269,13 @@ def _assert_same_state(step, driven, nodes=slice(None)):
     depths bit for bit, the rest to the fast pass's exponential (an ulp of ``math.exp``;
     achieved 4.4e-16)."""
     assert np.array_equal(step.x[nodes], driven.x0)
-    for got, want in ((step.force, driven.force), (step.tangent, driven.tangent_stiffness()),
-                      (step.d, driven.d), (step.branch_forces, driven.branch_forces),
-                      (step.rate, driven.rate)):  # fmt: skip
+    for got, want in (
+        (step.force, driven.force),
+        (step.tangent, driven.tangent_stiffness()),
+        (step.d, driven.d),
+        (step.branch_forces, driven.branch_forces),
+        (step.rate, driven.rate),
+    ):
         if want.size:  # (a network without branches has no branch state)
             assert np.abs(got[..., nodes] - want).max() <= 1e-14 * np.abs(want).max()
 
@@ -321,8 +345,9 @@ def test_an_unloading_node_is_fast_while_pressed_and_free_once_released():
     force at the indenter's surface would be negative (the relaxed branches go into
     tension): the nodes are free, out of contact, at force zero (achieved 5.6e-17 N),
     above the indenter, recovering."""
-    slow = NonlinearWiechert(k0=50.0, k1=80.0, k2=30.0, b1=8.0, b2=3.0, kappa0=100.0,
-                             kappa1=200.0, kappa2=300.0)  # fmt: skip
+    slow = NonlinearWiechert(
+        k0=50.0, k1=80.0, k2=30.0, b1=8.0, b2=3.0, kappa0=100.0, kappa1=200.0, kappa2=300.0
+    )
     hold = np.interp(np.arange(0, 1.0, 1e-3), [0, 0.2, 1.0], [0, 4e-3, 4e-3])
     jitter = 4e-3 - 1e-9 * (np.arange(20) % 2)
     lift = np.linspace(4e-3, 0.0, 5)[1:]
@@ -348,8 +373,9 @@ def test_an_ideal_step_of_the_indenter_is_the_elements_jump():
     1 mm deeper in the middle of a ramp that the fast pass was stepping, then 2 mm back
     up (the branch springs shift with it: still pressed): the contact step is the
     elements' jump (same state as :func:`Elements.step` with ``dt = 0``)."""
-    depth = np.concatenate([np.linspace(0, 3e-3, 201), [4e-3], np.full(50, 4e-3), [2e-3],
-                            np.full(50, 2e-3)])  # fmt: skip
+    depth = np.concatenate(
+        [np.linspace(0, 3e-3, 201), [4e-3], np.full(50, 4e-3), [2e-3], np.full(50, 2e-3)]
+    )
     jumps = (201, 252)
     net = LIVER.network().scaled(np.linspace(0.5, 2.0, 5))
     states = _contact(net, np.tile(depth[:, None], 5), 1e-3, jumps)
@@ -429,8 +455,7 @@ def test_a_released_two_phase_node_recovers_through_its_engagement_depth():
     engaged branches hold it, creeps up as they relax, and once it crosses delta (the
     force jumps there: the branches let go) only the undamped k0 spring is left, whose
     free position is rest. Free force zero throughout (achieved 3.5e-17 N, peak 0.56 N)."""
-    m = TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=80.09, b2=0.093, kappa0=601.1,
-                         delta=1.8e-3)  # fmt: skip
+    m = TwoPhaseWiechert(k0=8.25, k1=90.88, k2=3.49, b1=80.09, b2=0.093, kappa0=601.1, delta=1.8e-3)
     press = np.interp(np.arange(0, 0.4, 1e-3), [0, 0.2, 0.4], [0, 4e-3, 4e-3])
     s = np.concatenate([press, np.full(400, -np.inf)])
     steps = _contact(m.network(), s[:, None], 1e-3)[400:]
@@ -468,8 +493,19 @@ def test_the_indenter_never_gets_back_more_work_than_it_put_in(depth, rate, retr
     work, f_prev, x_prev = 0.0, np.zeros(3), np.zeros(3)
     for k in range(t.size):
         f_touch = np.zeros(3)
-        kernel.contact_advance(np.full(3, s[k]), dt if k else 0.0, e.pe, e.pb, e.pid, e.gated,
-                               e.se, e.sb, touch, totals, scratch)  # fmt: skip
+        kernel.contact_advance(
+            np.full(3, s[k]),
+            dt if k else 0.0,
+            e.pe,
+            e.pb,
+            e.pid,
+            e.gated,
+            e.se,
+            e.sb,
+            touch,
+            totals,
+            scratch,
+        )
         f_touch[touch.astype(bool)] = e.force[touch.astype(bool)]
         work += float(np.sum(0.5 * (f_touch + f_prev) * (e.x0 - x_prev)))
         f_prev, x_prev = f_touch, e.x0.copy()
@@ -489,10 +525,13 @@ def test_kelvin_voigt_free_surface_creeps_back_by_backward_euler():
 
 @pytest.mark.parametrize(
     ("kappa0", "s", "fast"),
-    [(172_500.0, [4e-3, 4e-3], [1, 1]), (172_500.0, [4e-3, -np.inf], [1, 0]),
-     (200_000.0, [4e-3, 4e-3], [0, 0])],
+    [
+        (172_500.0, [4e-3, 4e-3], [1, 1]),
+        (172_500.0, [4e-3, -np.inf], [1, 0]),
+        (200_000.0, [4e-3, 4e-3], [0, 0]),
+    ],
     ids=["all-fast", "fast-and-free", "node-by-node"],
-)  # fmt: skip
+)
 def test_a_force_that_overflows_is_reported_as_an_overflow_on_every_path(kappa0, s, fast):
     """A spring pushed far outside the law's validity (k0 = 1e12 N/m at 4 mm: kappa0 x =
     690, a force beyond the float range; or kappa0 x = 800, beyond the fast pass's
@@ -531,8 +570,9 @@ def test_the_contact_kernel_writes_only_into_its_arrays(model):
     s = np.concatenate([np.linspace(0, 2e-3, 21), np.full(5, 2e-3), np.full(5, -np.inf)])
     for k, sk in enumerate(s):
         h = 1e-3 if k else 0.0
-        code = kernel.contact_advance(np.full(n, sk), h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb,
-                                      touch, totals, tuple(scratch))  # fmt: skip
+        code = kernel.contact_advance(
+            np.full(n, sk), h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb, touch, totals, tuple(scratch)
+        )
         assert code == 0
         assert all(np.all(tail == 77) for _, tail in guarded)
 
@@ -550,8 +590,9 @@ def test_a_punch_smaller_than_the_patch_presses_with_its_area_wherever_it_is(off
     from tissuesim.palpation import Palpation, palpate
 
     k, side, d = 5e5, 2e-3, 0.5e-3
-    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", side),
-                           grid=GridSpec(32, 32, 0.02 / 32))  # fmt: skip
+    spec = scene.SceneSpec(
+        arm="mocap", indenter=Indenter("flat", side), grid=GridSpec(32, 32, 0.02 / 32)
+    )
     history = protocols.ramp_hold(d, 1e-3, 0.05, 1e-3)
     rec = palpate(Palpation(spec, KelvinVoigt(k=k, b=1e-6), history, at=offset))
     assert rec["force_N"][-1] == pytest.approx(k * side * side * d, rel=1e-3)  # achieved 2e-4

@@ -8,10 +8,14 @@ UREG = pint.UnitRegistry()
 
 # where pint spells a unit of the table differently
 PINT_SPELLING = {
-    "m2": "m**2", "cm2": "cm**2", "mm2": "mm**2",
-    "Ns/m": "N*s/m", "Ns/mm": "N*s/mm",
-    "/m": "1/m", "/mm": "1/mm",
-}  # fmt: skip
+    "m2": "m**2",
+    "cm2": "cm**2",
+    "mm2": "mm**2",
+    "Ns/m": "N*s/m",
+    "Ns/mm": "N*s/mm",
+    "/m": "1/m",
+    "/mm": "1/mm",
+}
 
 TABLE = [(dim, unit) for dim, units in _UNITS.items() for unit in units]
 
@@ -76,18 +80,32 @@ def test_parse_quantity_refuses(text, dim, message):
 def test_errors_name_the_quantity_and_the_accepted_units():
     with pytest.raises(UnitError, match=r"^depth: '4' has no unit; write e\.g\. 4m \(accepted: m,"):
         parse_quantity("4", "length", name="depth")
-    with pytest.raises(UnitError, match=r"^quantity: unit 's' is not a length unit "
-                       r"\(accepted: m, cm, mm, um\)$"):  # fmt: skip
+    with pytest.raises(
+        UnitError,
+        match=r"^quantity: unit 's' is not a length unit "
+        r"\(accepted: m, cm, mm, um\)$",
+    ):
         parse_quantity("4s", "length")
 
 
 @pytest.mark.parametrize(
     ("name", "dim"),
-    [("kappa2", "inverse_length"), ("kappa", "inverse_length"), ("k0", "stiffness"),
-     ("k", "stiffness"), ("b1", "damping"), ("delta", "length"), ("A", "force"),
-     ("B", "inverse_length"), ("g2", "dimensionless"), ("tau3", "time"), ("c", "stiffness"),
-     ("alpha", "dimensionless"), ("C", "dimensionless")],
-)  # fmt: skip
+    [
+        ("kappa2", "inverse_length"),
+        ("kappa", "inverse_length"),
+        ("k0", "stiffness"),
+        ("k", "stiffness"),
+        ("b1", "damping"),
+        ("delta", "length"),
+        ("A", "force"),
+        ("B", "inverse_length"),
+        ("g2", "dimensionless"),
+        ("tau3", "time"),
+        ("c", "stiffness"),
+        ("alpha", "dimensionless"),
+        ("C", "dimensionless"),
+    ],
+)
 def test_parameter_dimension(name, dim):
     assert parameter_dimension(name) == dim
 

@@ -149,18 +149,37 @@ class Detection:
                 return [clean(a) for a in v]
             return None if isinstance(v, float) and not math.isfinite(v) else v
 
-        d = {k: clean(getattr(self, k)) for k in (
-            "found", "centre", "area", "semi_axes", "angle", "contrast", "peak_contrast",
-            "z_peak", "sigma", "confidence", "touches_edge")}  # fmt: skip
+        d = {
+            k: clean(getattr(self, k))
+            for k in (
+                "found",
+                "centre",
+                "area",
+                "semi_axes",
+                "angle",
+                "contrast",
+                "peak_contrast",
+                "z_peak",
+                "sigma",
+                "confidence",
+                "touches_edge",
+            )
+        }
         d["covariance"] = clean(self.covariance)
         d["points"] = list(self.points)
-        return {"centre_m": d.pop("centre"), "area_m2": d.pop("area"),
-                "semi_axes_m": d.pop("semi_axes"), "angle_rad": d.pop("angle"),
-                "covariance_m2": d.pop("covariance"), **d}  # fmt: skip
+        return {
+            "centre_m": d.pop("centre"),
+            "area_m2": d.pop("area"),
+            "semi_axes_m": d.pop("semi_axes"),
+            "angle_rad": d.pop("angle"),
+            "covariance_m2": d.pop("covariance"),
+            **d,
+        }
 
 
-def footprint_variance_sphere(depth: np.ndarray, force: np.ndarray, radius: float,
-                              force_end: float | None = None) -> float:  # fmt: skip
+def footprint_variance_sphere(
+    depth: np.ndarray, force: np.ndarray, radius: float, force_end: float | None = None
+) -> float:
     """Per-axis second moment [m^2] of a sphere's footprint at the end of a ramp, from the
     background force-depth ramp ``force`` [N] at ``depth`` [m] (from 0, increasing), and
     optionally a better estimate of the force at its end [N] (e.g. the mean of readings at
@@ -213,8 +232,9 @@ def footprint_variance_flat(side: float) -> float:
     return side * side / 12.0
 
 
-def detect(m: StiffnessMap, threshold: float = THRESHOLD,
-           min_contrast: float = MIN_CONTRAST) -> Detection:  # fmt: skip
+def detect(
+    m: StiffnessMap, threshold: float = THRESHOLD, min_contrast: float = MIN_CONTRAST
+) -> Detection:
     """The stiffest significant region of ``m`` (module doc), or ``found=False``."""
     S = np.asarray(m.stiffness, dtype=float)
     valid = np.isfinite(S) & (S > 0)
@@ -230,8 +250,19 @@ def detect(m: StiffnessMap, threshold: float = THRESHOLD,
     z_peak = float(z[peak])
     confidence = float(ndtr(z_peak) ** valid.sum())
     nan2 = (math.nan, math.nan)
-    lost = Detection(False, nan2, (nan2, nan2), math.nan, nan2, math.nan, math.nan,
-                     float(C.max()), z_peak, sigma, confidence)  # fmt: skip
+    lost = Detection(
+        False,
+        nan2,
+        (nan2, nan2),
+        math.nan,
+        nan2,
+        math.nan,
+        math.nan,
+        float(C.max()),
+        z_peak,
+        sigma,
+        confidence,
+    )
     hot = (z >= threshold) & (C >= min_contrast)
     if not hot[peak]:
         return lost
@@ -259,11 +290,21 @@ def detect(m: StiffnessMap, threshold: float = THRESHOLD,
     edge = np.zeros(shape, dtype=bool)
     edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
     return Detection(
-        True, (float(mu[0]), float(mu[1])), tuple(map(tuple, cov.tolist())), area, axes,
-        angle, excess, float(C.max()), z_peak, sigma, confidence,
+        True,
+        (float(mu[0]), float(mu[1])),
+        tuple(map(tuple, cov.tolist())),
+        area,
+        axes,
+        angle,
+        excess,
+        float(C.max()),
+        z_peak,
+        sigma,
+        confidence,
         tuple(np.flatnonzero(component.ravel()).tolist()),
-        tuple(np.flatnonzero(window.ravel()).tolist()), bool((window & edge).any()),
-    )  # fmt: skip
+        tuple(np.flatnonzero(window.ravel()).tolist()),
+        bool((window & edge).any()),
+    )
 
 
 def _component(mask: np.ndarray, peak: int, shape) -> np.ndarray:
@@ -288,8 +329,14 @@ def compare(det: Detection, m: StiffnessMap, truth, grid) -> dict:
     standard deviations, misses every region)."""
     patch = grid.size
     incl = truth.inclusions(patch)
-    out = {"true_centre_m": None, "true_area_m2": None, "localisation_error_m": None,
-           "area_error_fraction": None, "cnr": None, "region": None}  # fmt: skip
+    out = {
+        "true_centre_m": None,
+        "true_area_m2": None,
+        "localisation_error_m": None,
+        "area_error_fraction": None,
+        "cnr": None,
+        "region": None,
+    }
     if not incl:
         return out
     if det.found:
@@ -307,8 +354,10 @@ def compare(det: Detection, m: StiffnessMap, truth, grid) -> dict:
     xy = np.column_stack([m.x, m.y])
     inside = best["region"].weight(xy, patch) >= 0.5
     reach = 2 * math.sqrt(m.footprint_var) if m.footprint_var else max(m.spacing)
-    ring = [(0.0, 0.0)] + [(reach * math.cos(a), reach * math.sin(a))
-                           for a in np.linspace(0, 2 * math.pi, 16, endpoint=False)]  # fmt: skip
+    ring = [(0.0, 0.0)] + [
+        (reach * math.cos(a), reach * math.sin(a))
+        for a in np.linspace(0, 2 * math.pi, 16, endpoint=False)
+    ]
     touched = np.zeros(m.n, dtype=bool)
     for r in incl:
         for off in ring:
@@ -321,8 +370,9 @@ def compare(det: Detection, m: StiffnessMap, truth, grid) -> dict:
 
 
 # ------------------------------------------------------- local parameters
-def local_parameters(curves: list, model: str, seed: int = 0, starts: int = 2,
-                     screen: int = 16) -> dict[str, np.ndarray]:  # fmt: skip
+def local_parameters(
+    curves: list, model: str, seed: int = 0, starts: int = 2, screen: int = 16
+) -> dict[str, np.ndarray]:
     """Fit ``model`` to every point's press (:func:`tissuesim.fit.prepare` and
     :func:`tissuesim.fit.fit`: the curve's own depth history, every sample): the
     lumped parameters of the probe's contact [SI] per point, ``name -> (n,)``, plus
@@ -356,9 +406,17 @@ def map_table(m: StiffnessMap, det: Detection, truth=None, grid=None) -> dict[st
     C = contrast(m)
     inside = np.zeros(m.n)
     inside[list(det.points)] = 1.0
-    cols = {"x_m": m.x, "y_m": m.y, "depth_m": m.depth, "force_N": m.force,
-            "stiffness_N_per_m": m.stiffness, "stiffness_se_N_per_m": m.noise,
-            "contrast": C, "z": C / det.sigma, "detected": inside}  # fmt: skip
+    cols = {
+        "x_m": m.x,
+        "y_m": m.y,
+        "depth_m": m.depth,
+        "force_N": m.force,
+        "stiffness_N_per_m": m.stiffness,
+        "stiffness_se_N_per_m": m.noise,
+        "contrast": C,
+        "z": C / det.sigma,
+        "detected": inside,
+    }
     if truth is not None:
         xy = np.column_stack([m.x, m.y])
         cols["true_ratio"] = truth.stiffness_ratio(xy, grid.size, grid.thickness)

@@ -36,7 +36,7 @@ def quat_wxyz(R: np.ndarray) -> np.ndarray:
     trace = R[0, 0] + R[1, 1] + R[2, 2]
     squares = np.array(
         [1 + trace, 1 + 2 * R[0, 0] - trace, 1 + 2 * R[1, 1] - trace, 1 + 2 * R[2, 2] - trace]
-    )  # 4 q_i^2, fmt: skip
+    )  # 4 q_i^2
     i = int(np.argmax(squares))
     s = 2.0 * math.sqrt(squares[i])  # 4 |q_i|
     sums = {
@@ -56,11 +56,13 @@ def quat_wxyz(R: np.ndarray) -> np.ndarray:
 def matrix_from_wxyz(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a MuJoCo quaternion (w, x, y, z) (normalised first)."""
     w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])  # fmt: skip
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def urdf_rpy(R: np.ndarray) -> np.ndarray:

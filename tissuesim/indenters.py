@@ -73,8 +73,25 @@ def indenter_mjcf(ind: Indenter):
         w, x = h * math.tan(ind.angle / 2), ind.size / 2
         top = L - h
         root.find("mesh", "wedge").vertex = [
-            -x, -w, top, x, -w, top, -x, w, top, x, w, top, -x, 0.0, L, x, 0.0, L,
-        ]  # fmt: skip
+            -x,
+            -w,
+            top,
+            x,
+            -w,
+            top,
+            -x,
+            w,
+            top,
+            x,
+            w,
+            top,
+            -x,
+            0.0,
+            L,
+            x,
+            0.0,
+            L,
+        ]
     else:
         face.size = [ind.size]
         face.pos = [0.0, 0.0, L - ind.size]

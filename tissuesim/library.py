@@ -64,8 +64,14 @@ material (tests/data/ecoflex-specimens)."""
 
 USER_LIBRARY_ENV = "TISSUESIM_LIBRARY"
 
-EXTRA_FIELDS = ("fit", "provenance", "specimen_area_m2", "control_c0_domain_N_per_m",
-                "control_c0_domain_source", "credible_intervals")  # fmt: skip
+EXTRA_FIELDS = (
+    "fit",
+    "provenance",
+    "specimen_area_m2",
+    "control_c0_domain_N_per_m",
+    "control_c0_domain_source",
+    "credible_intervals",
+)
 """Optional fields an entry may carry beyond the parameters (kept in ``Entry.extra``)."""
 
 

@@ -73,8 +73,14 @@ def palpate(
     spec = scenes.SceneSpec(**{**vars(job.scene), "clearance": job.clearance})
     session = Session(spec, job.tissue)
     cx, cy = spec.patch_center
-    path = ContactPath.press(job.history, (cx + job.at[0], cy + job.at[1]), job.clearance,
-                             session.timestep)  # fmt: skip
+    path = ContactPath.press(
+        job.history, (cx + job.at[0], cy + job.at[1]), job.clearance, session.timestep
+    )
     driver = KinematicDriver(path) if session.scene.arm is None else PlannedArmDriver(path)
-    return session.run(driver, frames_every=job.frames_every, stream=stream,
-                       stream_every=stream_every, progress=progress)  # fmt: skip
+    return session.run(
+        driver,
+        frames_every=job.frames_every,
+        stream=stream,
+        stream_every=stream_every,
+        progress=progress,
+    )

@@ -170,8 +170,10 @@ def plot_stiffness_map(path, m, det, truth=None, patch=None, title: str = "") ->
     im = ax.imshow(m.grid(m.stiffness), origin="lower", extent=extent, cmap="inferno")
     fig.colorbar(im, ax=ax, label="stiffness [N/m] (force / depth)")
     if truth is not None and patch is not None:
-        gx, gy = np.meshgrid(np.linspace(extent[0], extent[1], 200) * 1e-3,
-                             np.linspace(extent[2], extent[3], 200) * 1e-3)  # fmt: skip
+        gx, gy = np.meshgrid(
+            np.linspace(extent[0], extent[1], 200) * 1e-3,
+            np.linspace(extent[2], extent[3], 200) * 1e-3,
+        )
         xy = np.column_stack([gx.ravel(), gy.ravel()])
         for r in truth.regions:
             w = r.weight(xy, patch).reshape(gx.shape)
@@ -184,8 +186,13 @@ def plot_stiffness_map(path, m, det, truth=None, patch=None, title: str = "") ->
             a = np.linspace(0, 2 * math.pi, 100)
             u, v = det.semi_axes[0] * np.cos(a), det.semi_axes[1] * np.sin(a)
             c, s = math.cos(det.angle), math.sin(det.angle)
-            ax.plot(cx + 1e3 * (c * u - s * v), cy + 1e3 * (s * u + c * v), color="lime",
-                    lw=1.5, label=f"detected, {det.area * 1e6:.3g} mm$^2$")  # fmt: skip
+            ax.plot(
+                cx + 1e3 * (c * u - s * v),
+                cy + 1e3 * (s * u + c * v),
+                color="lime",
+                lw=1.5,
+                label=f"detected, {det.area * 1e6:.3g} mm$^2$",
+            )
         ax.legend(loc="upper right", fontsize=8)
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")

@@ -130,18 +130,31 @@ def tasks(raw: dict, folder: Path, seed: int) -> tuple[list[Task], tuple[str, ..
 
     for model in models:
         for material, name, curves in specimens:
-            inputs = {"fit": "specimen", "model": model, "material": material,
-                      "specimen": name, "curves": curves,
-                      "sha256": [digests[c] for c in curves], **opts}  # fmt: skip
+            inputs = {
+                "fit": "specimen",
+                "model": model,
+                "material": material,
+                "specimen": name,
+                "curves": curves,
+                "sha256": [digests[c] for c in curves],
+                **opts,
+            }
             add(inputs, f"{model}: {material} specimen {name}")
         for material in dict.fromkeys(m for m, _, _ in specimens):
             members = [(n, c) for m, n, cs in specimens if m == material for c in cs]
             if len({n for n, _ in members}) < 2:
                 continue  # one specimen: its pooled fit is its own
             curves = [c for _, c in members]
-            inputs = {"fit": "pooled", "model": model, "material": material,
-                      "specimen": None, "curves": curves, "specimens": [n for n, _ in members],
-                      "sha256": [digests[c] for c in curves], **opts}  # fmt: skip
+            inputs = {
+                "fit": "pooled",
+                "model": model,
+                "material": material,
+                "specimen": None,
+                "curves": curves,
+                "specimens": [n for n, _ in members],
+                "sha256": [digests[c] for c in curves],
+                **opts,
+            }
             add(inputs, f"{model}: {material} pooled ({len(set(inputs['specimens']))} specimens)")
     return out, ("model", "material", "specimen")
 
@@ -154,10 +167,18 @@ def run_fit(task: Task, folder: Path) -> RunResult:
     inp = task.inputs
     base = Path(task.cwd)
     measured = [io.read_curve(base / c) for c in inp["curves"]]
-    curves = [fit.prepare(m, inp["ideal_step"], name=Path(c).name)
-              for m, c in zip(measured, inp["curves"], strict=True)]  # fmt: skip
-    r = fit.fit(inp["model"], curves, inp["optimizer"], cost=inp["cost"],
-                starts=inp["starts"], seed=task.seed)  # fmt: skip
+    curves = [
+        fit.prepare(m, inp["ideal_step"], name=Path(c).name)
+        for m, c in zip(measured, inp["curves"], strict=True)
+    ]
+    r = fit.fit(
+        inp["model"],
+        curves,
+        inp["optimizer"],
+        cost=inp["cost"],
+        starts=inp["starts"],
+        seed=task.seed,
+    )
     owners = inp.get("specimens") or [inp["specimen"]] * len(curves)
     summary = {**r.summary(), "specimen_of_curve": owners}
     (folder / "fit.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -169,11 +190,16 @@ def run_fit(task: Task, folder: Path) -> RunResult:
     outputs = {f"params.{k}": v for k, v in r.model.as_dict().items()}
     outputs.update({f"rel_std_errors.{k}": v for k, v in r.rel_std_errors.items()})
     outputs.update({f"rmse_by_specimen.{k}": statistics.fmean(v) for k, v in by_specimen.items()})
-    outputs.update({
-        "rmse_fraction_of_peak": statistics.fmean(c.rmse_fraction_of_peak for c in r.curves),
-        "bic": r.bic, "undetermined": r.undetermined, "at_bounds": r.at_bounds,
-        "evaluations": r.evaluations, "wall_time_s": r.wall_time_s,
-    })  # fmt: skip
+    outputs.update(
+        {
+            "rmse_fraction_of_peak": statistics.fmean(c.rmse_fraction_of_peak for c in r.curves),
+            "bic": r.bic,
+            "undetermined": r.undetermined,
+            "at_bounds": r.at_bounds,
+            "evaluations": r.evaluations,
+            "wall_time_s": r.wall_time_s,
+        }
+    )
     return RunResult("ok", outputs=outputs)
 
 
@@ -182,9 +208,14 @@ def spread(values: list[float]) -> dict:
     specimens' values of one parameter (standard deviation None for one specimen)."""
     mean = statistics.fmean(values)
     sd = statistics.stdev(values) if len(values) > 1 else None
-    return {"n": len(values), "mean": mean, "sd": sd,
-            "cv": sd / abs(mean) if sd is not None and mean else None,
-            "min": min(values), "max": max(values)}  # fmt: skip
+    return {
+        "n": len(values),
+        "mean": mean,
+        "sd": sd,
+        "cv": sd / abs(mean) if sd is not None and mean else None,
+        "min": min(values),
+        "max": max(values),
+    }
 
 
 def _names(value) -> list[str]:
@@ -202,27 +233,38 @@ def summarise(rows: list[dict]) -> dict:
         for material in dict.fromkeys(r["in.material"] for r in mine):
             here = [r for r in mine if r["in.material"] == material]
             alone = [r for r in here if r["in.fit"] == "specimen" and r["status"] == "ok"]
-            pooled = next((r for r in here if r["in.fit"] == "pooled" and r["status"] == "ok"),
-                          None)  # fmt: skip
+            pooled = next(
+                (r for r in here if r["in.fit"] == "pooled" and r["status"] == "ok"), None
+            )
             first = (alone or [pooled or {}])[0]  # a table row holds every model's columns
-            names = [k[len("out.params."):] for k, v in first.items()
-                     if k.startswith("out.params.") and v is not None]  # fmt: skip
+            names = [
+                k[len("out.params.") :]
+                for k, v in first.items()
+                if k.startswith("out.params.") and v is not None
+            ]
             out[model][material] = {
                 "specimens": len({r["in.specimen"] for r in here if r["in.fit"] == "specimen"}),
                 "failed": [r["in.specimen"] or "pooled" for r in here if r["status"] != "ok"],
                 "spread": {p: spread([r[f"out.params.{p}"] for r in alone]) for p in names}
-                if alone else {},
-                "pooled": None if pooled is None else {
+                if alone
+                else {},
+                "pooled": None
+                if pooled is None
+                else {
                     "params": {p: pooled[f"out.params.{p}"] for p in names},
                     "rmse_fraction_of_peak": pooled["out.rmse_fraction_of_peak"],
                     "undetermined": _names(pooled["out.undetermined"]),
                 },
-                "by_specimen": {r["in.specimen"]: {
-                    "params": {p: r[f"out.params.{p}"] for p in names},
-                    "undetermined": _names(r["out.undetermined"]),
-                    "rmse_fraction_of_peak": r["out.rmse_fraction_of_peak"],
-                    "pooled_rmse_fraction_of_peak": None if pooled is None
-                    else pooled.get(f"out.rmse_by_specimen.{r['in.specimen']}"),
-                } for r in alone},
-            }  # fmt: skip
+                "by_specimen": {
+                    r["in.specimen"]: {
+                        "params": {p: r[f"out.params.{p}"] for p in names},
+                        "undetermined": _names(r["out.undetermined"]),
+                        "rmse_fraction_of_peak": r["out.rmse_fraction_of_peak"],
+                        "pooled_rmse_fraction_of_peak": None
+                        if pooled is None
+                        else pooled.get(f"out.rmse_by_specimen.{r['in.specimen']}"),
+                    }
+                    for r in alone
+                },
+            }
     return out

@@ -367,8 +367,10 @@ class Recorder:
             a = np.linspace(0, 2 * math.pi, 64)
             u, v = det.semi_axes[0] * np.cos(a), det.semi_axes[1] * np.sin(a)
             c, s = math.cos(det.angle), math.sin(det.angle)
-            px = [pixel(det.centre[0] + c * p - s * q, det.centre[1] + s * p + c * q)
-                  for p, q in zip(u, v, strict=True)]  # fmt: skip
+            px = [
+                pixel(det.centre[0] + c * p - s * q, det.centre[1] + s * p + c * q)
+                for p, q in zip(u, v, strict=True)
+            ]
             rec.log("map/detection/outline", rr.LineStrips2D([px]), static=True)
 
     def force_depth(self, rec) -> None:

@@ -218,9 +218,12 @@ def build(spec: SceneSpec | None = None) -> Scene:
     if spec.arm == MOCAP:
         L = spec.indenter.length
         mocap = world.worldbody.add(
-            "body", name="mocap", mocap=True, quat=quat_wxyz(R_DOWN),
+            "body",
+            name="mocap",
+            mocap=True,
+            quat=quat_wxyz(R_DOWN),
             pos=[*spec.patch_center, spec.clearance + L],
-        )  # fmt: skip
+        )
         mocap.add("site", name="attachment", size=[0.001]).attach(ind_root)
         kin, prefix = None, ""
     else:

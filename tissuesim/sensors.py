@@ -128,7 +128,7 @@ class CentreBranches(Sensor):
                 "N",
                 f"centre_node/branch_{j + 1}",
                 f"centre node, Maxwell branch {j + 1}",
-            )  # fmt: skip
+            )
             for j in range(nb)
         )
 

@@ -87,8 +87,14 @@ class Recording:
     def head(self, j: int) -> "Recording":
         """The first ``j`` samples (views; frames up to their time)."""
         s = int(np.searchsorted(self.frames_t, self.t[j - 1], side="right")) if j else 0
-        return Recording(self.t[:j], self.values[:j], self.columns, self.frames_t[:s],
-                         self.frames[:s], scene=self.scene)  # fmt: skip
+        return Recording(
+            self.t[:j],
+            self.values[:j],
+            self.columns,
+            self.frames_t[:s],
+            self.frames[:s],
+            scene=self.scene,
+        )
 
     @property
     def joint_columns(self) -> list[str]:

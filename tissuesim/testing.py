@@ -288,12 +288,19 @@ def compare_curve(
     outside: tuple[str, ...] = ()
     if isinstance(tissue, Entry) and tissue.validity is not None:
         found = tissue.validity.violations("file", float(np.max(fc.x)))
-        outside = tuple(f"depth {1e3 * v.value:.4g} mm is beyond the {1e3 * v.high:.4g} mm "
-                        "measured" for v in found)  # fmt: skip
+        outside = tuple(
+            f"depth {1e3 * v.value:.4g} mm is beyond the {1e3 * v.high:.4g} mm measured"
+            for v in found
+        )
     return CurveComparison(
-        curve=fc, simulated=simulated, errors=curve_errors(fc, simulated), tissue=name,
-        params=params, area_m2=face, outside_range=outside,
-    )  # fmt: skip
+        curve=fc,
+        simulated=simulated,
+        errors=curve_errors(fc, simulated),
+        tissue=name,
+        params=params,
+        area_m2=face,
+        outside_range=outside,
+    )
 
 
 def _samples(obj, what: str) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -367,9 +374,10 @@ def assert_force_curve_close(
     ):
         if not (t_sim[0] <= t_meas[0] and t_meas[-1] <= t_sim[-1]):
             raise ParameterError(
-                "simulated", f"its times {t_sim[0]:.4g}..{t_sim[-1]:.4g} s do not span the "
+                "simulated",
+                f"its times {t_sim[0]:.4g}..{t_sim[-1]:.4g} s do not span the "
                 f"measured {t_meas[0]:.4g}..{t_meas[-1]:.4g} s",
-            )  # fmt: skip
+            )
         f_sim = np.interp(t_meas, t_sim, f_sim)
     if f_sim.shape != f_meas.shape:
         raise ParameterError(
@@ -405,9 +413,10 @@ def measured_curve_names() -> list[str]:
     if not MEASURED_PATH.is_dir():
         return []
     return sorted(
-        f"{p.parent.name}/{p.stem}" for p in MEASURED_PATH.glob("*/*.csv")
+        f"{p.parent.name}/{p.stem}"
+        for p in MEASURED_PATH.glob("*/*.csv")
         if (p.parent / "SOURCE.md").is_file()
-    )  # fmt: skip
+    )
 
 
 def measured_curve(name: str) -> io.Curve:

@@ -37,10 +37,18 @@ _UNITS: dict[str, dict[str, float]] = {
 }
 
 _SI_NAME = {
-    "length": "m", "angle": "rad", "time": "s", "rate": "m/s", "force": "N", "area": "m2",
+    "length": "m",
+    "angle": "rad",
+    "time": "s",
+    "rate": "m/s",
+    "force": "N",
+    "area": "m2",
     "frequency": "Hz",
-    "stiffness": "N/m", "damping": "Ns/m", "inverse_length": "1/m", "dimensionless": "",
-}  # fmt: skip
+    "stiffness": "N/m",
+    "damping": "Ns/m",
+    "inverse_length": "1/m",
+    "dimensionless": "",
+}
 
 _PARAMETER_DIMENSIONS = (
     (r"kappa[0-9]*", "inverse_length"),  # exponents of the exponential springs

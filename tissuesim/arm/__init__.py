@@ -53,7 +53,9 @@ def _erd(relative: str) -> Path:
 HALF_PI = np.pi / 2
 ARMS: dict[str, ArmSpec] = {
     "psm": ArmSpec(
-        PSM_URDF, "tool_tip", tuple(psm.HOME),
+        PSM_URDF,
+        "tool_tip",
+        tuple(psm.HOME),
         {n: (s.kp, s.kv, s.armature) for n, s in psm.SERVO.items()},
         shaft_joints=psm.SHAFT_JOINTS,
         source="dVRK DH table and gains (docs/psm.md)",
@@ -61,23 +63,33 @@ ARMS: dict[str, ArmSpec] = {
     # Servo gains of the lab arms are not published for MuJoCo: estimates that
     # hold an indenter still to well below 0.1 mm against a few newtons.
     "ur5": ArmSpec(
-        _erd("ur_description/urdf/ur5_robot.urdf"), "tool0",
+        _erd("ur_description/urdf/ur5_robot.urdf"),
+        "tool0",
         (0.0, -HALF_PI, HALF_PI, -HALF_PI, -HALF_PI, 0.0),
-        {**{j: (10000.0, 300.0, 0.1) for j in ("shoulder_pan_joint", "shoulder_lift_joint",
-                                               "elbow_joint")},
-         **{j: (2000.0, 40.0, 0.01) for j in ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")}},
+        {
+            **{
+                j: (10000.0, 300.0, 0.1)
+                for j in ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint")
+            },
+            **{
+                j: (2000.0, 40.0, 0.01) for j in ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+            },
+        },
         source="example-robot-data ur5_robot.urdf; servo gains: estimates",
     ),
     "panda": ArmSpec(
-        _erd("panda_description/urdf/panda.urdf"), "panda_link8",
+        _erd("panda_description/urdf/panda.urdf"),
+        "panda_link8",
         (0.0, 0.0, 0.0, -HALF_PI, 0.0, HALF_PI, np.pi / 4),
-        {**{f"panda_joint{i}": (10000.0, 300.0, 0.1) for i in range(1, 5)},
-         **{f"panda_joint{i}": (2000.0, 40.0, 0.01) for i in range(5, 8)}},
+        {
+            **{f"panda_joint{i}": (10000.0, 300.0, 0.1) for i in range(1, 5)},
+            **{f"panda_joint{i}": (2000.0, 40.0, 0.01) for i in range(5, 8)},
+        },
         locked=("panda_finger_joint1", "panda_finger_joint2"),
         source="example-robot-data panda.urdf (fingers locked, hand mass kept); "
         "servo gains: estimates",
     ),
-}  # fmt: skip
+}
 
 
 MOCAP = "mocap"
@@ -118,8 +130,14 @@ def load(name: str, tcp_offset: float = 0.0):
     from tissuesim.arm.kinematics import Arm
 
     spec = spec_of(name)
-    return Arm(name, pin.Model(pinocchio_model(name)), spec.tip_frame, tcp_offset,
-               np.array(spec.home), shaft_joints=spec.shaft_joints)  # fmt: skip
+    return Arm(
+        name,
+        pin.Model(pinocchio_model(name)),
+        spec.tip_frame,
+        tcp_offset,
+        np.array(spec.home),
+        shaft_joints=spec.shaft_joints,
+    )
 
 
 def mjcf_text(name: str) -> str:

@@ -88,8 +88,12 @@ class Arm:
 
     def joint_units(self) -> list[str]:
         """SI unit of every joint coordinate: ``m`` (prismatic) or ``rad``."""
-        return ["m" if "Prismatic" in j.shortname() or j.shortname().startswith("JointModelP")
-                else "rad" for j in list(self.model.joints)[1:]]  # fmt: skip
+        return [
+            "m"
+            if "Prismatic" in j.shortname() or j.shortname().startswith("JointModelP")
+            else "rad"
+            for j in list(self.model.joints)[1:]
+        ]
 
     def check(self, q) -> np.ndarray:
         """``q`` as an array, or :class:`KinematicsError` if its size or limits are wrong."""
@@ -226,8 +230,7 @@ class Arm:
         for i, k in enumerate(knots):
             q = self.ik(ps[k], q, R, active, tol=tol, restarts=0 if i else 10)
             qk[i] = q
-        qs = np.column_stack([np.interp(np.arange(n), knots, qk[:, j])
-                              for j in range(self.nq)])  # fmt: skip
+        qs = np.column_stack([np.interp(np.arange(n), knots, qk[:, j]) for j in range(self.nq)])
         for k in range(n):
             if np.linalg.norm(self.fk(qs[k])[:3, 3] - ps[k]) > 1e-7:
                 qs[k] = self.ik(ps[k], qs[k], R, active, tol=tol, restarts=0)

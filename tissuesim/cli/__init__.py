@@ -35,8 +35,21 @@ class _Parser(argparse.ArgumentParser):
         return super()._parse_optional(arg_string)
 
 
-COMMANDS = ("palpate", "scan", "simulate", "fit", "compare", "control", "teleop", "serve",
-            "sweep", "tissues", "arm", "scene", "bench-palpation")  # fmt: skip
+COMMANDS = (
+    "palpate",
+    "scan",
+    "simulate",
+    "fit",
+    "compare",
+    "control",
+    "teleop",
+    "serve",
+    "sweep",
+    "tissues",
+    "arm",
+    "scene",
+    "bench-palpation",
+)
 """The commands, in ``--help``'s order; each is the module ``tissuesim.cli.<command>``
 (hyphens as underscores) with ``add_parser(sub)``."""
 

@@ -78,8 +78,11 @@ def add_protocol_args(p, hold: str, kinds: tuple[str, ...], dt: bool = True) -> 
 def protocol(args) -> Protocol:
     """The protocol the options describe; an option the protocol does not read is an error."""
     kind = args.protocol or DEFAULTS["protocol"]
-    given = [n for n in ("depth", "rate", "hold", "cycles", "dt", "file")
-             if getattr(args, n, None) is not None]  # fmt: skip
+    given = [
+        n
+        for n in ("depth", "rate", "hold", "cycles", "dt", "file")
+        if getattr(args, n, None) is not None
+    ]
     for name in given:
         if name not in APPLIES[kind]:
             if name == "file":
@@ -160,9 +163,15 @@ def add_json_arg(p, what: str = "the summary") -> None:
 
 
 def add_output_args(
-    p, stem: str, csv: str | None = None, plot: str = "optional", rerun: str = "off",
-    json_what: str = "the summary", csv_flag: str = "--out", csv_default: bool = True,
-):  # fmt: skip
+    p,
+    stem: str,
+    csv: str | None = None,
+    plot: str = "optional",
+    rerun: str = "off",
+    json_what: str = "the summary",
+    csv_flag: str = "--out",
+    csv_default: bool = True,
+):
     """The output options, one declaration for every command; returns their group.
 
     Args:
@@ -196,8 +205,9 @@ def add_output_args(
         help=f"rerun recording: {rerun_log.TARGETS}; spawn without a display saves to "
         f"{DEFAULT_DIR}/{stem}.rrd (default {default})",
     )
-    p.set_defaults(output_stem=stem, rerun_default=default, csv_flag=csv_flag,
-                   csv_default=csv_default)  # fmt: skip
+    p.set_defaults(
+        output_stem=stem, rerun_default=default, csv_flag=csv_flag, csv_default=csv_default
+    )
     return out
 
 

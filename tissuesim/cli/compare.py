@@ -27,10 +27,12 @@ def add_parser(sub) -> None:
         "or a testing-machine export (Time (s), Compression (mm), Load (N)). A tissue runs "
         "only within the range it was measured over unless --force.",
     )
-    p.add_argument("--tissue", required=True,
-                   help="library entry (see 'tissuesim tissues'; required)")  # fmt: skip
-    p.add_argument("--curve", required=True, metavar="FILE",
-                   help="measured curve with forces (required)")  # fmt: skip
+    p.add_argument(
+        "--tissue", required=True, help="library entry (see 'tissuesim tissues'; required)"
+    )
+    p.add_argument(
+        "--curve", required=True, metavar="FILE", help="measured curve with forces (required)"
+    )
     p.add_argument(
         "--area",
         help="face of the measured specimen, e.g. 1963.5mm2: required for a specific entry "
@@ -38,21 +40,27 @@ def add_parser(sub) -> None:
         "stored)",
     )
     p.add_argument(
-        "--rmse", help="bound on the RMSE: a percentage of the peak measured force (1%%) or a "
+        "--rmse",
+        help="bound on the RMSE: a percentage of the peak measured force (1%%) or a "
         "force (50mN) (default: not checked)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--max", help="bound on the largest absolute error, as --rmse (default: not checked)"
     )
     p.add_argument(
-        "--force", action="store_true",
+        "--force",
+        action="store_true",
         help="compare a tissue marked unusable, or on a curve outside its measured range (a "
         "warning says so; default off)",
-    )  # fmt: skip
+    )
     common.add_output_args(
-        p, "compare", csv="time_s,depth_m,measured_N,simulated_N,residual_N",
-        plot="optional", csv_flag="--csv", csv_default=False,
-    )  # fmt: skip
+        p,
+        "compare",
+        csv="time_s,depth_m,measured_N,simulated_N,residual_N",
+        plot="optional",
+        csv_flag="--csv",
+        csv_default=False,
+    )
     p.set_defaults(run=run)
 
 
@@ -96,15 +104,25 @@ def run(args) -> int:
     with outs.session() as tx:
         common.warn(warning)
         cmp = testing.compare_curve(entry, curve, area)
-        columns = {"time_s": cmp.t, "depth_m": cmp.x, "measured_N": cmp.measured,
-                   "simulated_N": cmp.simulated, "residual_N": cmp.residual}  # fmt: skip
+        columns = {
+            "time_s": cmp.t,
+            "depth_m": cmp.x,
+            "measured_N": cmp.measured,
+            "simulated_N": cmp.simulated,
+            "residual_N": cmp.residual,
+        }
         if outs.csv is not None:
             io.write_csv(tx.reserve(outs.csv), columns)
         meta = {"tissue": entry.name, "curve": args.curve, "params (SI)": cmp.params.as_dict()}
         with rerun_log.Recorder(outs.rerun, "compare", meta, tx) as log:
-            log.scalars(cmp.t, {"compare/measured": cmp.measured,
-                                "compare/simulated": cmp.simulated,
-                                "compare/residual": cmp.residual})  # fmt: skip
+            log.scalars(
+                cmp.t,
+                {
+                    "compare/measured": cmp.measured,
+                    "compare/simulated": cmp.simulated,
+                    "compare/residual": cmp.residual,
+                },
+            )
         if outs.plot is not None:
             from tissuesim.plotting import plot_fit
 
@@ -118,7 +136,7 @@ def run(args) -> int:
             "rmse_N": rmse_n,
             "max_error_fraction_of_peak": worst,
             "max_error_N": worst_n,
-        },  # fmt: skip
+        },
         "passed": not failed,
         "exceeded": failed,
         "csv": None if outs.csv is None else str(outs.csv),
@@ -131,7 +149,8 @@ def run(args) -> int:
         verdict = "" if not (args.rmse or args.max) else (" FAILED" if failed else " passed")
         print(f"{entry.name} on {cmp.name}{verdict}: {cmp.describe()}")
     if failed:
-        print(f"tissuesim compare: {entry.name} on {cmp.name}: {'; '.join(failed)}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"tissuesim compare: {entry.name} on {cmp.name}: {'; '.join(failed)}", file=sys.stderr
+        )
         return EXCEEDED
     return 0

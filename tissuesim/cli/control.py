@@ -19,17 +19,22 @@ def add_parser(sub) -> None:
         f"delay up to {DELAY_SEARCH_MS} ms is stable.",
     )
     p.add_argument(
-        "--tissue", default="beef-liver-nonlinear",
+        "--tissue",
+        default="beef-liver-nonlinear",
         help="nonlinear-wiechert library entry (default beef-liver-nonlinear)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--case", default="all", choices=[*closed_loop.CASES, "all"],
+        "--case",
+        default="all",
+        choices=[*closed_loop.CASES, "all"],
         help="robustness case of section 5.3.2 (default all)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--design", default="lq", choices=["lq", "stability"],
+        "--design",
+        default="lq",
+        choices=["lq", "stability"],
         help="LQ-optimal gains or stability only (default lq)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--scene",
         action="store_true",

@@ -26,69 +26,93 @@ def add_parser(sub) -> None:
         "or a testing-machine export (Time (s), Compression (mm), Load (N)).",
     )
     p.add_argument(
-        "--model", default="nonlinear-wiechert",
+        "--model",
+        default="nonlinear-wiechert",
         help="model name, or 'all' to rank every model by BIC (default nonlinear-wiechert)",
-    )  # fmt: skip
-    p.add_argument("--curve", action="append", required=True, metavar="FILE",
-                   help="measured curve (repeat for several; required)")  # fmt: skip
+    )
+    p.add_argument(
+        "--curve",
+        action="append",
+        required=True,
+        metavar="FILE",
+        help="measured curve (repeat for several; required)",
+    )
     p.add_argument(
         "--area",
         help="specimen face area, e.g. 400mm2: adds specific parameters, and the saved entry's "
         "plausibility check uses it (default: unknown)",
     )
     p.add_argument(
-        "--ideal-step", action="store_true",
+        "--ideal-step",
+        action="store_true",
         help="fit a loading followed by a hold as an ideal step (the thesis's bias; default off)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--optimizer", default="lsq", choices=["lsq", "nm"],
+        "--optimizer",
+        default="lsq",
+        choices=["lsq", "nm"],
         help="least squares (multi-start) or Nelder-Mead (default lsq)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--cost", choices=["wls", "rmse"],
+        "--cost",
+        choices=["wls", "rmse"],
         help="wls (default for lsq) or the thesis's sum of RMSE (default for nm)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--weighting", default="peak", choices=list(WEIGHTINGS),
+        "--weighting",
+        default="peak",
+        choices=list(WEIGHTINGS),
         help="residuals as a fraction of each curve's peak, relative to each sample's force, "
         "or as differences of log forces (small strains count; default peak)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--height", help="specimen height, e.g. 30mm: reports the model's small-strain "
+        "--height",
+        help="specimen height, e.g. 30mm: reports the model's small-strain "
         "(0.5-5 %%) modulus error against the data's (default: unknown, not reported)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--branches", type=int,
+        "--branches",
+        type=int,
         help="relaxation branches of generalized-maxwell, nonlinear-wiechert-n, qlv "
         "(default: the model's own, 3)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--jacobian", default="exact", choices=["exact", "fd"],
+        "--jacobian",
+        default="exact",
+        choices=["exact", "fd"],
         help="least squares' Jacobian: the kernel's exact sensitivities or forward "
         "differences (default exact)",
-    )  # fmt: skip
+    )
     p.add_argument("--starts", type=int, default=4, help="least-squares starts, >= 1 (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random screening (default 0)")
     p.add_argument(
-        "--save-tissue", metavar="NAME",
+        "--save-tissue",
+        metavar="NAME",
         help="add the (best) fit to the user tissue library under NAME, with the range the "
         "curves cover (default: not saved)",
-    )  # fmt: skip
+    )
     post = p.add_argument_group("posterior (ensemble MCMC, docs/fitting.md)")
-    post.add_argument("--posterior", action="store_true",
-                      help="sample the (best) fit's posterior: credible intervals, noise level, "
-                      "convergence (default off)")  # fmt: skip
-    post.add_argument("--prior", choices=list(PRIORS),
-                      help="log-uniform (flat in ln p) or uniform (flat in p), within the fit's "
-                      "bounds (default log-uniform)")  # fmt: skip
+    post.add_argument(
+        "--posterior",
+        action="store_true",
+        help="sample the (best) fit's posterior: credible intervals, noise level, "
+        "convergence (default off)",
+    )
+    post.add_argument(
+        "--prior",
+        choices=list(PRIORS),
+        help="log-uniform (flat in ln p) or uniform (flat in p), within the fit's "
+        "bounds (default log-uniform)",
+    )
     post.add_argument("--walkers", type=int, help="ensemble walkers (default 4 x parameters)")
     post.add_argument("--steps", type=int, help="steps of every walker (default 2000)")
     post.add_argument("--corner", metavar="FILE.png", help="corner plot (default: none)")
     p.add_argument(
-        "--validate", choices=["loo"],
+        "--validate",
+        choices=["loo"],
         help="leave-one-curve-out: fit all but one curve, predict it, for each; ranks the "
         "models by predictive error (needs >= 2 curves; default off)",
-    )  # fmt: skip
+    )
     common.add_output_args(p, "fit", json_what="the results")
     p.set_defaults(run=run)
 
@@ -111,11 +135,14 @@ def run(args) -> int:
     if args.model != "all":
         cls = model_class(args.model)  # an unknown model fails before any work
         if args.branches is not None and cls.default_branches is None:
-            raise OptionError(f"--branches has no effect with --model {args.model} "
-                              "(a fixed number of branches)")  # fmt: skip
+            raise OptionError(
+                f"--branches has no effect with --model {args.model} (a fixed number of branches)"
+            )
         if args.save_tissue is not None and not cls.uses_network:
-            raise OptionError(f"--save-tissue: {args.model} does not map onto the tissue "
-                              "network; it cannot be simulated as a library tissue")  # fmt: skip
+            raise OptionError(
+                f"--save-tissue: {args.model} does not map onto the tissue "
+                "network; it cannot be simulated as a library tissue"
+            )
     if args.branches is not None and args.branches < 1:
         raise ParameterError("branches", f"must be >= 1, got {args.branches}")
     if args.save_tissue is not None:
@@ -123,10 +150,16 @@ def run(args) -> int:
     outs = common.outputs(args, inputs=tuple(args.curve))
     corner = _corner_output(args, outs)
     measured = [io.read_curve(path) for path in args.curve]
-    curves = [fit.prepare(c, args.ideal_step, name=Path(c.source).name, height=height)
-              for c in measured]  # fmt: skip
-    kw = {"cost": args.cost, "starts": args.starts, "seed": args.seed,
-          "weighting": args.weighting, "jacobian": args.jacobian}  # fmt: skip
+    curves = [
+        fit.prepare(c, args.ideal_step, name=Path(c.source).name, height=height) for c in measured
+    ]
+    kw = {
+        "cost": args.cost,
+        "starts": args.starts,
+        "seed": args.seed,
+        "weighting": args.weighting,
+        "jacobian": args.jacobian,
+    }
 
     def fit_kw(name: str) -> dict:
         # --branches applies to the models whose number of branches is free
@@ -134,20 +167,34 @@ def run(args) -> int:
         return {**kw, "branches": args.branches if free else None}
 
     with outs.session() as tx:
-        results = sorted((fit.fit(name, curves, args.optimizer, **fit_kw(name))
-                          for name in (fit.FIT_ORDER if args.model == "all" else models)),
-                         key=lambda r: r.bic)  # fmt: skip
+        results = sorted(
+            (
+                fit.fit(name, curves, args.optimizer, **fit_kw(name))
+                for name in (fit.FIT_ORDER if args.model == "all" else models)
+            ),
+            key=lambda r: r.bic,
+        )
         best = results[0]
         validation = None
         if args.validate:
             from tissuesim.fit.validation import leave_one_out, rank
 
-            validation = rank([leave_one_out(r.model.name, curves, optimizer=args.optimizer,
-                                             **fit_kw(r.model.name)) for r in results])  # fmt: skip
+            validation = rank(
+                [
+                    leave_one_out(
+                        r.model.name, curves, optimizer=args.optimizer, **fit_kw(r.model.name)
+                    )
+                    for r in results
+                ]
+            )
         if args.posterior:
             best.posterior = _posterior(fit, args, best, curves, corner, tx)
-        meta = {"curves": [c.name for c in curves], "ideal_step": args.ideal_step,
-                "best": best.model.name, "params (SI)": best.model.as_dict()}  # fmt: skip
+        meta = {
+            "curves": [c.name for c in curves],
+            "ideal_step": args.ideal_step,
+            "best": best.model.name,
+            "params (SI)": best.model.as_dict(),
+        }
         with rerun_log.Recorder(outs.rerun, "fit", meta, tx) as log:
             for j, c in enumerate(curves):
                 series = {f"fit/{c.name}/measured": c.f}
@@ -161,12 +208,18 @@ def run(args) -> int:
             plot_fit(tx.reserve(outs.plot), curves, {r.model.name: r.forces for r in results[:3]})
     saved = None
     if args.save_tissue is not None and not best.model.uses_network:
-        raise OptionError(f"--save-tissue: the best fit, {best.model.name}, does not map onto "
-                          "the tissue network; give --model to save another one")  # fmt: skip
+        raise OptionError(
+            f"--save-tissue: the best fit, {best.model.name}, does not map onto "
+            "the tissue network; give --model to save another one"
+        )
     if args.save_tissue is not None:  # last: the library entry is its own atomic file
         path, status = library.save_user_entry(_entry(args, best, measured, area))
-        saved = {"name": args.save_tissue, "file": str(path), "usable": status.usable,
-                 "status": status.reason}  # fmt: skip
+        saved = {
+            "name": args.save_tissue,
+            "file": str(path),
+            "usable": status.usable,
+            "status": status.reason,
+        }
         if not status.usable:
             hint = "" if area is not None else "; give --area so that it scales with your specimen"
             print(
@@ -192,15 +245,24 @@ def run(args) -> int:
         print(io.dumps_json(report))
     else:
         for r in results:
-            rmse = ", ".join(f"{c.rmse_N:.4g} N ({100 * c.rmse_fraction_of_peak:.2f} %)"
-                             for c in r.curves)  # fmt: skip
+            rmse = ", ".join(
+                f"{c.rmse_N:.4g} N ({100 * c.rmse_fraction_of_peak:.2f} %)" for c in r.curves
+            )
             flag = f"; undetermined: {', '.join(r.undetermined)}" if r.undetermined else ""
-            modulus = [c.small_strain_modulus_error for c in r.curves
-                       if c.small_strain_modulus_error is not None]  # fmt: skip
-            mod = ("; small-strain modulus " + ", ".join(f"{100 * e:+.1f} %" for e in modulus)
-                   if modulus else "")  # fmt: skip
-            print(f"{r.model.name}: RMSE {rmse}{mod}; BIC {r.bic:.1f}; "
-                  f"{r.evaluations} evaluations in {r.wall_time_s:.2f} s{flag}")  # fmt: skip
+            modulus = [
+                c.small_strain_modulus_error
+                for c in r.curves
+                if c.small_strain_modulus_error is not None
+            ]
+            mod = (
+                "; small-strain modulus " + ", ".join(f"{100 * e:+.1f} %" for e in modulus)
+                if modulus
+                else ""
+            )
+            print(
+                f"{r.model.name}: RMSE {rmse}{mod}; BIC {r.bic:.1f}; "
+                f"{r.evaluations} evaluations in {r.wall_time_s:.2f} s{flag}"
+            )
             for line in _param_lines(r, area):
                 print(line)
         if args.model == "all":
@@ -219,10 +281,11 @@ def run(args) -> int:
             ps = best.posterior
             state = "converged" if ps["converged"] else "NOT converged (run longer: --steps)"
             rate = "" if ps["samples_per_s"] is None else f", {ps['samples_per_s']:.0f} samples/s"
-            print(f"posterior of {best.model.name} ({ps['prior']} prior, {state}{rate}): "
-                  "median and central 95 % credible interval"
-                  + (f"; undetermined: {', '.join(ps['undetermined'])}"
-                     if ps["undetermined"] else ""))  # fmt: skip
+            print(
+                f"posterior of {best.model.name} ({ps['prior']} prior, {state}{rate}): "
+                "median and central 95 % credible interval"
+                + (f"; undetermined: {', '.join(ps['undetermined'])}" if ps["undetermined"] else "")
+            )
             for line in _posterior_lines(ps, area, set(best.model.area_scaled_fields())):
                 print(line)
         if saved:
@@ -267,17 +330,25 @@ def _posterior(fit, args, best, curves, corner, tx) -> dict:
     space = fit.make_space(type(best.model), curves, best.branches)
     obj = Objective(space, curves, args.weighting)
     post = posterior.sample(
-        obj, best.theta, prior=args.prior or "log-uniform", walkers=args.walkers,
-        steps=args.steps or 2000, seed=args.seed,
+        obj,
+        best.theta,
+        prior=args.prior or "log-uniform",
+        walkers=args.walkers,
+        steps=args.steps or 2000,
+        seed=args.seed,
         spread=posterior.start_spread(best.rel_std_errors),
-    )  # fmt: skip
+    )
     if corner is not None:
         from tissuesim.plotting import plot_corner
 
         thin = max(1, post.samples.shape[0] // 5000)
-        plot_corner(tx.reserve(corner), post.values[::thin], list(post.names),
-                    marks=np.exp(best.theta),
-                    title=f"{best.model.name} posterior")  # fmt: skip
+        plot_corner(
+            tx.reserve(corner),
+            post.values[::thin],
+            list(post.names),
+            marks=np.exp(best.theta),
+            title=f"{best.model.name} posterior",
+        )
     return post.summary()
 
 
@@ -287,9 +358,10 @@ def _summary(r, area: float | None) -> dict:
     out = r.summary()
     out["param_units"] = {n: common.param_unit(n) for n in out["params"]}
     out["std_errors_missing"] = _missing(
-        r.std_errors, "not determined by the data: its direction of parameter space is flat "
+        r.std_errors,
+        "not determined by the data: its direction of parameter space is flat "
         "(Gauss-Newton), the standard error is infinite",
-    )  # fmt: skip
+    )
     for c in out["curves"]:
         e = c.get("small_strain_modulus_error")
         if e is not None and not np.isfinite(e):
@@ -299,9 +371,9 @@ def _summary(r, area: float | None) -> dict:
     if r.posterior is not None:
         ps = out["posterior"] = dict(r.posterior)
         ps["autocorrelation_time_missing"] = _missing(
-            ps["autocorrelation_time_steps"], "the chain is too short to estimate it "
-            "(run longer: --steps)",
-        )  # fmt: skip
+            ps["autocorrelation_time_steps"],
+            "the chain is too short to estimate it (run longer: --steps)",
+        )
         ps["effective_sample_size_missing"] = _missing(
             ps["effective_sample_size"], "no autocorrelation time to divide by"
         )
@@ -360,8 +432,10 @@ def _interval(lo: float, hi: float, unit: str) -> str:
 def _table(rows: list[list[str]]) -> list[str]:
     """Rows as lines, indented, each column as wide as its widest cell."""
     widths = [max(len(row[j]) for row in rows) for j in range(len(rows[0]))]
-    return ["  " + "   ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
-            for row in rows]  # fmt: skip
+    return [
+        "  " + "   ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+        for row in rows
+    ]
 
 
 def _posterior_lines(ps: dict, area: float | None, scaled: set[str]) -> list[str]:
@@ -392,9 +466,12 @@ def _entry(args, r, measured, area) -> dict:
     for c in measured:
         i, held = fit.loading_end(c.x, c.t - c.t[0])
         depth, t_load = float(c.x[i]), float(c.t[i] - c.t[0])
-        p = {"protocol": "ramp-hold" if held else "ramp", "depth_m": depth,
-             "rate_m_s": depth / t_load if t_load > 0 else depth / 1e-3,
-             "note": f"summary of {Path(c.source).name} (mean loading rate)"}  # fmt: skip
+        p = {
+            "protocol": "ramp-hold" if held else "ramp",
+            "depth_m": depth,
+            "rate_m_s": depth / t_load if t_load > 0 else depth / 1e-3,
+            "note": f"summary of {Path(c.source).name} (mean loading rate)",
+        }
         if held:
             p["hold_s"] = float(c.t[-1] - c.t[i])
         protocols.append(p)
@@ -438,9 +515,15 @@ def _intervals(r) -> dict:
     if r.posterior is None:
         return {}
     ps = r.posterior
-    return {"credible_intervals": {
-        "intervals_95": ps["credible_95"], "median": ps["median"], "prior": ps["prior"],
-        "converged": ps["converged"], "undetermined": ps["undetermined"],
-        "effective_sample_size": ps["effective_sample_size"],
-        "noise": ps["noise"], "note": "lumped values of the fitted specimen (SI), like params",
-    }}  # fmt: skip
+    return {
+        "credible_intervals": {
+            "intervals_95": ps["credible_95"],
+            "median": ps["median"],
+            "prior": ps["prior"],
+            "converged": ps["converged"],
+            "undetermined": ps["undetermined"],
+            "effective_sample_size": ps["effective_sample_size"],
+            "noise": ps["noise"],
+            "note": "lumped values of the fitted specimen (SI), like params",
+        }
+    }

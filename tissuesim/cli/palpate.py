@@ -41,9 +41,11 @@ def add_parser(sub) -> None:
         "deeper than its thickness (20 mm).",
     )
     p.add_argument(
-        "--arm", default="psm", choices=ARM_CHOICES,
+        "--arm",
+        default="psm",
+        choices=ARM_CHOICES,
         help="arm driving the indenter, or mocap: a kinematic indenter (default psm)",
-    )  # fmt: skip
+    )
     p.add_argument("--indenter", default="flat", choices=KINDS, help="indenter (default flat)")
     p.add_argument(
         "--indenter-size",
@@ -51,10 +53,11 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--tissue", help=f"library entry (default {DEFAULT_TISSUE})")
     p.add_argument(
-        "--tissue-map", metavar="FILE",
+        "--tissue-map",
+        metavar="FILE",
         help="heterogeneous tissue: a TOML map or a shipped example's name (docs/tissue-maps.md; "
         "default: none, the uniform --tissue)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--force",
         action="store_true",

@@ -14,9 +14,17 @@ from tissuesim.jobs.scan import MODES, SENSORS
 from tissuesim.jobs.tissue import DEFAULT_TISSUE
 from tissuesim.units import parse_quantity
 
-DEFAULTS = {"points": "9", "spacing": "1.5mm", "depth": "3mm", "rate": "750mm/min",
-            "hold": "0.2s", "speed": "5mm/s",
-            "sphere": "3mm", "flat": "2mm", "wedge": "30mm"}  # fmt: skip
+DEFAULTS = {
+    "points": "9",
+    "spacing": "1.5mm",
+    "depth": "3mm",
+    "rate": "750mm/min",
+    "hold": "0.2s",
+    "speed": "5mm/s",
+    "sphere": "3mm",
+    "flat": "2mm",
+    "wedge": "30mm",
+}
 """The default scan: the one docs/inclusions.md and tests/test_detection.py measure."""
 
 DEFAULT_POINTS_TEXT = "9 (9 x 9)"
@@ -35,53 +43,91 @@ def add_parser(sub) -> None:
         "0.2 s, at 9 x 9 points 1.5 mm apart on the Table 4.6 liver (20 x 20 mm, 32 x 32 nodes), "
         "with the thesis's force sensor (2.5 mN resolution). docs/inclusions.md.",
     )
-    p.add_argument("--arm", default="psm", choices=["psm", "mocap"],
-                   help="the PSM or a kinematic indenter (default psm)")  # fmt: skip
-    p.add_argument("--indenter", default="sphere", choices=KINDS,
-                   help="probe (default sphere)")  # fmt: skip
-    p.add_argument("--indenter-size",
-                   help="sphere: radius (default 3mm); flat: face side (default 2mm); wedge: "
-                   "edge length (default 30mm)")  # fmt: skip
+    p.add_argument(
+        "--arm",
+        default="psm",
+        choices=["psm", "mocap"],
+        help="the PSM or a kinematic indenter (default psm)",
+    )
+    p.add_argument("--indenter", default="sphere", choices=KINDS, help="probe (default sphere)")
+    p.add_argument(
+        "--indenter-size",
+        help="sphere: radius (default 3mm); flat: face side (default 2mm); wedge: "
+        "edge length (default 30mm)",
+    )
     tis = p.add_argument_group("tissue")
     tis.add_argument("--tissue", help=f"uniform library tissue (default {DEFAULT_TISSUE})")
-    tis.add_argument("--tissue-map", metavar="FILE",
-                     help="TOML tissue map, or a shipped example's name (liver-metastasis, "
-                     "liver-lesions; docs/tissue-maps.md); default: none (uniform)")  # fmt: skip
-    tis.add_argument("--force", action="store_true",
-                     help="run a tissue marked unusable, or outside its measured range "
-                     "(a warning says so; default off)")  # fmt: skip
-    tis.add_argument("--grid", type=int, default=DEFAULT_GRID,
-                     help=f"nodes per side, 1..256 (default {DEFAULT_GRID})")  # fmt: skip
+    tis.add_argument(
+        "--tissue-map",
+        metavar="FILE",
+        help="TOML tissue map, or a shipped example's name (liver-metastasis, "
+        "liver-lesions; docs/tissue-maps.md); default: none (uniform)",
+    )
+    tis.add_argument(
+        "--force",
+        action="store_true",
+        help="run a tissue marked unusable, or outside its measured range "
+        "(a warning says so; default off)",
+    )
+    tis.add_argument(
+        "--grid",
+        type=int,
+        default=DEFAULT_GRID,
+        help=f"nodes per side, 1..256 (default {DEFAULT_GRID})",
+    )
     tis.add_argument("--cell", help="node spacing (default: 20 mm / grid)")
     sc = p.add_argument_group("scan")
-    sc.add_argument("--mode", default="raster", choices=MODES,
-                    help="raster of indentations or sliding scan (default raster)")  # fmt: skip
+    sc.add_argument(
+        "--mode",
+        default="raster",
+        choices=MODES,
+        help="raster of indentations or sliding scan (default raster)",
+    )
     sc.add_argument("--points", help=f"N or COLSxROWS points (default {DEFAULT_POINTS_TEXT})")
     sc.add_argument("--spacing", help=f"between points (default {DEFAULTS['spacing']})")
     sc.add_argument("--depth", help=f"target depth (default {DEFAULTS['depth']})")
-    sc.add_argument("--target-force", help="target force instead of a depth, e.g. 4mN "
-                    "(default: none)")  # fmt: skip
-    sc.add_argument("--max-depth", help="a force target's deepest press (default: the tissue's "
-                    "measured depth, within a sphere's radius)")  # fmt: skip
+    sc.add_argument(
+        "--target-force", help="target force instead of a depth, e.g. 4mN (default: none)"
+    )
+    sc.add_argument(
+        "--max-depth",
+        help="a force target's deepest press (default: the tissue's "
+        "measured depth, within a sphere's radius)",
+    )
     sc.add_argument("--rate", help=f"pressing rate (default {DEFAULTS['rate']})")
-    sc.add_argument("--hold", help="held at the target (sliding: before sliding) (default "
-                    f"{DEFAULTS['hold']})")  # fmt: skip
+    sc.add_argument(
+        "--hold", help=f"held at the target (sliding: before sliding) (default {DEFAULTS['hold']})"
+    )
     sc.add_argument("--speed", help=f"sliding speed (default {DEFAULTS['speed']})")
-    sc.add_argument("--noise", default="thesis", choices=SENSORS,
-                    help="force sensor: thesis (2.5 mN resolution, noise of one step, 40 N) or "
-                    "off (ideal) (default thesis)")  # fmt: skip
+    sc.add_argument(
+        "--noise",
+        default="thesis",
+        choices=SENSORS,
+        help="force sensor: thesis (2.5 mN resolution, noise of one step, 40 N) or "
+        "off (ideal) (default thesis)",
+    )
     sc.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
-    sc.add_argument("--fit", metavar="MODEL",
-                    help="also fit MODEL to every point's press (local parameters; slow: one fit "
-                    "per point) (default: none)")  # fmt: skip
-    sc.add_argument("--threshold", type=float, default=detection.THRESHOLD,
-                    help=f"detection significance (default {detection.THRESHOLD:g})")  # fmt: skip
+    sc.add_argument(
+        "--fit",
+        metavar="MODEL",
+        help="also fit MODEL to every point's press (local parameters; slow: one fit "
+        "per point) (default: none)",
+    )
+    sc.add_argument(
+        "--threshold",
+        type=float,
+        default=detection.THRESHOLD,
+        help=f"detection significance (default {detection.THRESHOLD:g})",
+    )
     out = common.add_output_args(
-        p, "scan", csv="the stiffness map (x_m,y_m,depth_m,force_N,stiffness_N_per_m,...)",
+        p,
+        "scan",
+        csv="the stiffness map (x_m,y_m,depth_m,force_N,stiffness_N_per_m,...)",
         plot="default",
-    )  # fmt: skip
-    out.add_argument("--trace", metavar="FILE.csv",
-                     help="CSV of the scan's every physics step (default: none)")  # fmt: skip
+    )
+    out.add_argument(
+        "--trace", metavar="FILE.csv", help="CSV of the scan's every physics step (default: none)"
+    )
     p.set_defaults(run=run)
 
 
@@ -216,8 +262,11 @@ def _trace_output(args, outs, inputs) -> Path | None:
 
     others = [("--out", outs.csv), ("--plot", outs.plot), ("--rerun", outs.rerun.path)]
     for option, other in others:
-        if other is not None and not is_stream(other) and \
-                os.path.realpath(other) == os.path.realpath(path):  # fmt: skip
+        if (
+            other is not None
+            and not is_stream(other)
+            and os.path.realpath(other) == os.path.realpath(path)
+        ):
             raise OutputError(f"--trace and {option} both name {args.trace}")
     for source in inputs:
         if source and os.path.realpath(source) == os.path.realpath(path):
@@ -234,8 +283,10 @@ def _line(what, args, det, truth, outs, trace) -> str:
     else:
         cx, cy = (1e3 * v for v in det.centre)
         area = f", area {det.area * 1e6:.3g} mm^2" if math.isfinite(det.area) else ""
-        head = (f"scan ({what}, {args.arm}): inclusion at ({cx:.3g}, {cy:.3g}) mm{area}, "
-                f"confidence {det.confidence:.3g}")  # fmt: skip
+        head = (
+            f"scan ({what}, {args.arm}): inclusion at ({cx:.3g}, {cy:.3g}) mm{area}, "
+            f"confidence {det.confidence:.3g}"
+        )
         if truth and truth.get("localisation_error_m") is not None:
             head += f"; {1e3 * truth['localisation_error_m']:.2g} mm from the map's"
     return head + tail

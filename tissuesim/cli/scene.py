@@ -16,9 +16,11 @@ def add_parser(sub) -> None:
         "bodies).",
     )
     s.add_argument(
-        "--export", required=True, metavar="FILE.xml",
+        "--export",
+        required=True,
+        metavar="FILE.xml",
         help="MJCF file to write (required; a character device or FIFO is written in place)",
-    )  # fmt: skip
+    )
     s.add_argument("--arm", default="psm", choices=arms.CHOICES, help="arm (default psm)")
     s.add_argument("--indenter", default="flat", choices=KINDS, help="indenter (default flat)")
     s.add_argument(
@@ -31,9 +33,11 @@ def add_parser(sub) -> None:
         "--grid", type=int, help="surface nodes per side, 2..256 (default: no grid, a plain block)"
     )
     s.add_argument(
-        "--contact", default=DEFAULT_CONTACT, choices=list(CONTACT_MODES),
+        "--contact",
+        default=DEFAULT_CONTACT,
+        choices=list(CONTACT_MODES),
         help=f"tissue contact mode of the grid (default {DEFAULT_CONTACT})",
-    )  # fmt: skip
+    )
     s.set_defaults(run=run)
 
 
@@ -55,12 +59,15 @@ def run(args) -> int:
         if not 2 <= args.grid <= 256:
             raise ParameterError("grid", f"must be 2..256 nodes a side, got {args.grid}")
         grid = GridSpec(args.grid, args.grid, side / args.grid)
-    spec = scene.SceneSpec(arm=args.arm, indenter=ind, patch_size=(side, side), grid=grid,
-                           contact=args.contact)  # fmt: skip
+    spec = scene.SceneSpec(
+        arm=args.arm, indenter=ind, patch_size=(side, side), grid=grid, contact=args.contact
+    )
     sc = scene.build(spec)
     sc.compile()  # refuse to export what MuJoCo cannot load
     sc.export(dest)
     what = f"{args.grid} x {args.grid} grid, {args.contact} contact" if grid else "no grid"
-    print(f"scene ({args.arm}, {args.indenter} indenter, {side * 1e3:g} mm patch, {what}) "
-          f"-> {args.export}")  # fmt: skip
+    print(
+        f"scene ({args.arm}, {args.indenter} indenter, {side * 1e3:g} mm patch, {what}) "
+        f"-> {args.export}"
+    )
     return 0

@@ -9,8 +9,15 @@ from tissuesim.errors import ParameterError, ValidityError
 from tissuesim.io import dumps_json, write_csv
 from tissuesim.units import parse_quantity
 
-DEFAULTS = {"tissue": "phase2-15-chicken-breast", "grid": 16, "bind": "127.0.0.1", "port": 0,
-            "watchdog": "50ms", "duration": "30s", "format": "binary"}  # fmt: skip
+DEFAULTS = {
+    "tissue": "phase2-15-chicken-breast",
+    "grid": 16,
+    "bind": "127.0.0.1",
+    "port": 0,
+    "watchdog": "50ms",
+    "duration": "30s",
+    "format": "binary",
+}
 MAX_DURATION = 600.0  # [s] longest service (as tissuesim teleop's real-time sessions)
 
 
@@ -31,24 +38,36 @@ def add_parser(sub) -> None:
         "The whole teleoperation slave side (scaling, channel, architecture) is 'tissuesim "
         "teleop --operator udp', in the same formats. See docs/teleop.md section 7.",
     )
-    p.add_argument("--format", choices=list(FORMATS),
-                   help=f"wire format (default {DEFAULTS['format']})")  # fmt: skip
+    p.add_argument(
+        "--format", choices=list(FORMATS), help=f"wire format (default {DEFAULTS['format']})"
+    )
     p.add_argument("--tissue", help=f"library entry (default {DEFAULTS['tissue']})")
-    p.add_argument("--force", action="store_true",
-                   help="serve a tissue marked unusable, and let the arm go beyond the "
-                   "tissue's measured depth (never beyond the workspace box or the tissue's "
-                   "thickness; default off)")  # fmt: skip
-    p.add_argument("--grid", type=int,
-                   help=f"tissue nodes per side, 2..128 (default {DEFAULTS['grid']})")  # fmt: skip
-    p.add_argument("--duration", help=f"how long to serve (default {DEFAULTS['duration']}, "
-                   f"at most {MAX_DURATION:g} s)")  # fmt: skip
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="serve a tissue marked unusable, and let the arm go beyond the "
+        "tissue's measured depth (never beyond the workspace box or the tissue's "
+        "thickness; default off)",
+    )
+    p.add_argument(
+        "--grid", type=int, help=f"tissue nodes per side, 2..128 (default {DEFAULTS['grid']})"
+    )
+    p.add_argument(
+        "--duration",
+        help=f"how long to serve (default {DEFAULTS['duration']}, at most {MAX_DURATION:g} s)",
+    )
     p.add_argument("--bind", help=f"address to listen on (default {DEFAULTS['bind']})")
     p.add_argument("--port", type=int, help="UDP port, 0: any free one (default 0)")
     p.add_argument(
         "--watchdog", help=f"silence after which the arm holds (default {DEFAULTS['watchdog']})"
     )
-    common.add_output_args(p, "serve", csv="time_s and the session's read-outs (depths, "
-                           "forces, tip, joints)", plot="optional", rerun="off")  # fmt: skip
+    common.add_output_args(
+        p,
+        "serve",
+        csv="time_s and the session's read-outs (depths, forces, tip, joints)",
+        plot="optional",
+        rerun="off",
+    )
     p.set_defaults(run=run)
 
 
@@ -81,8 +100,12 @@ def run(args) -> int:
     watchdog = _seconds(args, "watchdog")
     depth = depth_limit(entry.validity, args.force)
     hx, hy, _, above = WORKSPACE_BOX
-    limits = BridgeLimits(host=_opt(args, "bind"), port=_opt(args, "port"), watchdog=watchdog,
-                          box=(hx, hy, depth, above))  # fmt: skip
+    limits = BridgeLimits(
+        host=_opt(args, "bind"),
+        port=_opt(args, "port"),
+        watchdog=watchdog,
+        box=(hx, hy, depth, above),
+    )
     outs = common.outputs(args)
     wire = wire_format(_opt(args, "format"))
     with Bridge(limits, wire=wire) as bridge:
@@ -105,11 +128,15 @@ def _serve(args, entry, params, nodes, duration, bridge, outs) -> int:
     host, port = bridge.address
     meta = {"tissue": entry.name, "source": entry.source, "format": bridge.wire.name}
     with outs.session() as tx:
-        print(f"tissuesim serve: the PSM on udp://{host}:{port} for {duration:g} s, "
-              f"{bridge.wire.name} (docs/teleop.md section 7)", file=sys.stderr)  # fmt: skip
+        print(
+            f"tissuesim serve: the PSM on udp://{host}:{port} for {duration:g} s, "
+            f"{bridge.wire.name} (docs/teleop.md section 7)",
+            file=sys.stderr,
+        )
         with rerun_log.Recorder(outs.rerun, "serve", meta, tx) as log:
-            rec = session.run(CRTKDriver(times, service, service.start),
-                              stream=common.streamer(log))  # fmt: skip
+            rec = session.run(
+                CRTKDriver(times, service, service.start), stream=common.streamer(log)
+            )
             log.palpation(rec)
         write_csv(tx.reserve(outs.csv), rec.table())
         if outs.plot is not None:
@@ -130,7 +157,7 @@ def _serve(args, entry, params, nodes, duration, bridge, outs) -> int:
             "half_y": box[1],
             "depth": box[2],
             "above": box[3],
-        },  # fmt: skip
+        },
         "counts": dict(c),
         "limits": dict(service.guard.counts),  # the set-point's cuts (docs/teleop.md 7)
         "rejected": bridge.rejected,
@@ -144,13 +171,17 @@ def _serve(args, entry, params, nodes, duration, bridge, outs) -> int:
     if args.json:
         print(dumps_json(summary))
     elif not bridge.connected:
-        print(f"{entry.name}: no client connected to udp://{host}:{port} in {duration:g} s "
-              f"({c['received']} datagrams, none accepted); the arm stayed where it "
-              f"was -> {outs.csv}")  # fmt: skip
+        print(
+            f"{entry.name}: no client connected to udp://{host}:{port} in {duration:g} s "
+            f"({c['received']} datagrams, none accepted); the arm stayed where it "
+            f"was -> {outs.csv}"
+        )
     else:
-        print(f"{entry.name}: served {c['accepted']} commands ({bridge.rejected} refused, "
-              f"{c['watchdog_halts']} watchdog halts); deepest {1e3 * summary['deepest_m']:.4g}"
-              f" mm, peak force {summary['peak_force_N']:.4g} N -> {outs.csv}")  # fmt: skip
+        print(
+            f"{entry.name}: served {c['accepted']} commands ({bridge.rejected} refused, "
+            f"{c['watchdog_halts']} watchdog halts); deepest {1e3 * summary['deepest_m']:.4g}"
+            f" mm, peak force {summary['peak_force_N']:.4g} N -> {outs.csv}"
+        )
     return 0
 
 
@@ -163,8 +194,7 @@ def _plot(path, rec, name) -> None:
     from tissuesim.io import atomic_path
 
     t = rec["time_s"]
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True,
-                                      constrained_layout=True)  # fmt: skip
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
     top.plot(t, 1e3 * rec["depth_m"])
     top.set_ylabel("contact-point depth [mm]")
     bottom.plot(t, rec["arm_force_N"])

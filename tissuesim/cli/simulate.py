@@ -30,12 +30,14 @@ def add_parser(sub) -> None:
         "--model", help="model name instead of a tissue, with every --param (default: none)"
     )
     src.add_argument(
-        "--param", action="append", metavar="NAME=VALUE",
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
         help="parameter with unit, e.g. k1=57.8N/m, b1=9987Ns/m, kappa1=1522/m, delta=1.8mm, "
         "A=0.05N, tau1=2s, g1=0.3 (fractions and exponents bare): "
         "with --model, every parameter; with an explicit --tissue, a lumped value (after "
         "--area) that overrides the entry's (default: none)",
-    )  # fmt: skip
+    )
     src.add_argument(
         "--area",
         help="surface for specific sets or to rescale a lumped set, e.g. 400mm2 (default: the "

@@ -23,39 +23,47 @@ def add_parser(sub) -> None:
     )
     p.add_argument("spec", metavar="SPEC.toml", help="sweep specification (required)")
     p.add_argument(
-        "--out-dir", metavar="DIR",
+        "--out-dir",
+        metavar="DIR",
         help=f"folder of the table and the runs (default {common.DEFAULT_DIR}/sweep-<SPEC name>)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--engine", choices=ENGINES, default="local",
+        "--engine",
+        choices=ENGINES,
+        default="local",
         help="local: a pool of processes on this machine; ray: a Ray cluster (default local)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--address",
         help="Ray cluster address, e.g. auto or ray://head:10001 (--engine ray; default: "
         "start a local Ray instance)",
     )
     p.add_argument(
-        "--workers", type=int,
+        "--workers",
+        type=int,
         help="runs at once, >= 1 (default: this machine's cores; Ray: the cluster's CPUs)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--strict", action="store_true",
+        "--strict",
+        action="store_true",
         help="exit 1 when a row of the table failed (default off: failures are rows, exit 0)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--retry-failed", action="store_true",
+        "--retry-failed",
+        action="store_true",
         help="run failed rows again (default off: every finished row is kept)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--dry-run", action="store_true",
+        "--dry-run",
+        action="store_true",
         help="list the runs (and which are finished) and run nothing (default off)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--report", action="store_true",
+        "--report",
+        action="store_true",
         help="draw the standard plots from the table into DIR/report/ and run nothing "
         "(default off)",
-    )  # fmt: skip
+    )
     p.add_argument("--metric", help="summary output --report plots (default peak_force_N)")
     common.add_json_arg(p)
     p.set_defaults(run=run)
@@ -96,27 +104,37 @@ def run(args) -> int:
     from tissuesim.sweep import run_sweep
 
     metadata = {"spec": str(spec.path), "kind": spec.kind, "tasks": len(spec.tasks)}
-    summary = run_sweep(list(spec.tasks), engine, folder, spec.text, metadata,
-                        retry_failed=args.retry_failed)  # fmt: skip
+    summary = run_sweep(
+        list(spec.tasks), engine, folder, spec.text, metadata, retry_failed=args.retry_failed
+    )
     population = None
     if spec.kind == "population":
         population = _population(summary.rows, folder)
     failed = summary.failed_rows
     report = {
-        "spec": str(spec.path), "kind": spec.kind, "engine": engine.name,
-        "workers": engine.workers, "tasks": summary.tasks, "skipped": summary.skipped,
-        "ran": summary.ran, "ok": len(summary.rows) - len(failed), "failed": len(failed),
-        "table": str(folder.table), "runs": str(folder.runs),
+        "spec": str(spec.path),
+        "kind": spec.kind,
+        "engine": engine.name,
+        "workers": engine.workers,
+        "tasks": summary.tasks,
+        "skipped": summary.skipped,
+        "ran": summary.ran,
+        "ok": len(summary.rows) - len(failed),
+        "failed": len(failed),
+        "table": str(folder.table),
+        "runs": str(folder.runs),
         "population": None if population is None else str(population),
         "failures": [{"task_id": r["task_id"], "error": r["error"]} for r in failed[:20]],
         "wall_time_s": summary.wall_time_s,
-    }  # fmt: skip
+    }
     if args.json:
         print(json.dumps(report, indent=2))
     else:
-        print(f"{spec.path}: {summary.tasks} runs, {summary.skipped} finished before, "
-              f"{summary.ran} run now; {report['ok']} ok, {len(failed)} failed -> "
-              f"{folder.table}")  # fmt: skip
+        print(
+            f"{spec.path}: {summary.tasks} runs, {summary.skipped} finished before, "
+            f"{summary.ran} run now; {report['ok']} ok, {len(failed)} failed -> "
+            f"{folder.table}"
+        )
     if failed:
         what = f"{len(failed)} of {summary.tasks} runs failed (the error column of {folder.table})"
         if args.strict:
@@ -148,8 +166,17 @@ def _population(rows: list[dict], folder) -> Path:
 
 def _dry_run(args, spec, folder) -> int:
     finished = folder.finished(list(spec.tasks)) if folder.runs.is_dir() else {}
-    runs = [{"task_id": t.id, "index": t.index, "seed": t.seed, "finished": t.id in finished,
-             "run": t.label, "inputs": t.inputs} for t in spec.tasks]  # fmt: skip
+    runs = [
+        {
+            "task_id": t.id,
+            "index": t.index,
+            "seed": t.seed,
+            "finished": t.id in finished,
+            "run": t.label,
+            "inputs": t.inputs,
+        }
+        for t in spec.tasks
+    ]
     if args.json:
         print(json.dumps({"spec": str(spec.path), "kind": spec.kind, "runs": runs}, indent=2))
     else:

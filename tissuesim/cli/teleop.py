@@ -14,20 +14,47 @@ from tissuesim.units import parse_quantity
 
 DEFAULT_TISSUE = "phase2-15-chicken-breast"  # Table 6.3, the Phase II real sample
 DEFAULTS = {
-    "architecture": "direct", "delay": "0ms", "jitter": "0ms", "loss": 0.0,
-    "force_scale": 10.0, "depth_scale": 30.0, "intent": "depth", "hold": "2s", "cycles": 1,
-    "speed": "120mm/s", "mode": "shaft", "slave": "psm", "grid": 16, "renderer": "lumped",
-    "bind": "127.0.0.1", "port": 0, "watchdog": "50ms", "format": "binary",
+    "architecture": "direct",
+    "delay": "0ms",
+    "jitter": "0ms",
+    "loss": 0.0,
+    "force_scale": 10.0,
+    "depth_scale": 30.0,
+    "intent": "depth",
+    "hold": "2s",
+    "cycles": 1,
+    "speed": "120mm/s",
+    "mode": "shaft",
+    "slave": "psm",
+    "grid": 16,
+    "renderer": "lumped",
+    "bind": "127.0.0.1",
+    "port": 0,
+    "watchdog": "50ms",
+    "format": "binary",
     "participants": 1000,
-}  # fmt: skip
+}
 TARGETS = {"depth": "4mm", "force": "5N"}
 UDP_DURATION = "30s"
 MAX_DURATION = 600.0  # [s] longest run (a real-time UDP session of 10 min)
 OPERATOR_OPTIONS = ("intent", "target", "hold", "cycles", "speed")
 UDP_OPTIONS = ("bind", "port", "watchdog", "format")
 STUDY_OPTIONS = ("participants",)
-NOT_IN_STUDY = ("architecture", "jitter", "loss", "operator", "intent", "target", "cycles",
-                "speed", "mode", "renderer", "duration", "grid", *UDP_OPTIONS)  # fmt: skip
+NOT_IN_STUDY = (
+    "architecture",
+    "jitter",
+    "loss",
+    "operator",
+    "intent",
+    "target",
+    "cycles",
+    "speed",
+    "mode",
+    "renderer",
+    "duration",
+    "grid",
+    *UDP_OPTIONS,
+)
 
 
 def add_parser(sub) -> None:
@@ -50,65 +77,102 @@ def add_parser(sub) -> None:
         "every cut of the slave's target (workspace box, measured depth, speed, felt force) "
         "and (--operator udp) the bridge's packet counts. See docs/teleop.md.",
     )
-    p.add_argument("--architecture", choices=list(ARCHITECTURES),
-                   help=f"how force comes back (default {DEFAULTS['architecture']})")  # fmt: skip
+    p.add_argument(
+        "--architecture",
+        choices=list(ARCHITECTURES),
+        help=f"how force comes back (default {DEFAULTS['architecture']})",
+    )
     p.add_argument("--delay", help="one-way delay of each direction, 0..2s (default 0ms)")
     p.add_argument("--jitter", help="extra delay per packet, uniform 0..JITTER (default 0ms)")
     p.add_argument("--loss", type=float, help="share of packets lost, 0..0.99 (default 0)")
-    p.add_argument("--force-scale", type=float,
-                   help="master force per slave force (default 10; thesis x10, x20)")  # fmt: skip
-    p.add_argument("--depth-scale", type=float,
-                   help="master travel per slave travel (default 30; thesis 20-50)")  # fmt: skip
+    p.add_argument(
+        "--force-scale",
+        type=float,
+        help="master force per slave force (default 10; thesis x10, x20)",
+    )
+    p.add_argument(
+        "--depth-scale",
+        type=float,
+        help="master travel per slave travel (default 30; thesis 20-50)",
+    )
     p.add_argument(
         "--tissue",
         default=DEFAULT_TISSUE,
         help=f"library entry (default {DEFAULT_TISSUE}, Table 6.3 sample 15)",
     )
-    p.add_argument("--force", action="store_true",
-                   help="run a tissue marked unusable, or beyond its measured depth; lifts "
-                   "the slave's measured-depth and felt-force limits, never the workspace "
-                   "box (default off)")  # fmt: skip
-    p.add_argument("--operator", choices=["model", "udp"],
-                   help="who holds the master: the hand model, or an external process over UDP "
-                   "(default model)")  # fmt: skip
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run a tissue marked unusable, or beyond its measured depth; lifts "
+        "the slave's measured-depth and felt-force limits, never the workspace "
+        "box (default off)",
+    )
+    p.add_argument(
+        "--operator",
+        choices=["model", "udp"],
+        help="who holds the master: the hand model, or an external process over UDP "
+        "(default model)",
+    )
     op = p.add_argument_group("operator model")
-    op.add_argument("--intent", choices=["depth", "force"],
-                    help="press to a depth at the slave, or to a felt force "
-                    "(default depth)")  # fmt: skip
-    op.add_argument("--target", help="depth at the slave (default 4mm) or felt force at the "
-                    "master (default 5N)")  # fmt: skip
+    op.add_argument(
+        "--intent",
+        choices=["depth", "force"],
+        help="press to a depth at the slave, or to a felt force (default depth)",
+    )
+    op.add_argument(
+        "--target", help="depth at the slave (default 4mm) or felt force at the master (default 5N)"
+    )
     op.add_argument("--hold", help="time held (default 2s)")
     op.add_argument("--cycles", type=int, help="press-hold-release cycles (default 1)")
     op.add_argument("--speed", help="hand speed while pressing (default 120mm/s)")
-    p.add_argument("--mode", choices=["shaft", "cartesian"],
-                   help="device: 1-DoF along the shaft, or 3-DoF (default shaft)")  # fmt: skip
-    p.add_argument("--slave", choices=["psm", "lumped"],
-                   help="the MuJoCo PSM on the tissue grid, or its lumped shaft axis "
-                   "(default psm; lumped with --study)")  # fmt: skip
+    p.add_argument(
+        "--mode",
+        choices=["shaft", "cartesian"],
+        help="device: 1-DoF along the shaft, or 3-DoF (default shaft)",
+    )
+    p.add_argument(
+        "--slave",
+        choices=["psm", "lumped"],
+        help="the MuJoCo PSM on the tissue grid, or its lumped shaft axis "
+        "(default psm; lumped with --study)",
+    )
     p.add_argument("--grid", type=int, help="tissue nodes per side, 2..128 (default 16)")
-    p.add_argument("--renderer", choices=["lumped", "polytopic"],
-                   help="model-mediated: the element engine or the thesis's TP model "
-                   "(default lumped)")  # fmt: skip
-    p.add_argument("--duration", help="length of the run (default: the operator's palpation; "
-                   f"udp: {UDP_DURATION})")  # fmt: skip
+    p.add_argument(
+        "--renderer",
+        choices=["lumped", "polytopic"],
+        help="model-mediated: the element engine or the thesis's TP model (default lumped)",
+    )
+    p.add_argument(
+        "--duration",
+        help=f"length of the run (default: the operator's palpation; udp: {UDP_DURATION})",
+    )
     p.add_argument("--seed", type=int, default=0, help="random stream of the channels (default 0)")
     udp = p.add_argument_group("UDP bridge (--operator udp)")
     udp.add_argument("--bind", help="address to listen on (default 127.0.0.1)")
     udp.add_argument("--port", type=int, help="UDP port, 0: any free one (default 0)")
     udp.add_argument("--watchdog", help="silence after which the arm holds (default 50ms)")
-    udp.add_argument("--format", choices=["binary", "dvrk-json"],
-                     help="wire format: tissuesim's binary packets or the dVRK socket "
-                     "streamer's JSON (default binary)")  # fmt: skip
+    udp.add_argument(
+        "--format",
+        choices=["binary", "dvrk-json"],
+        help="wire format: tissuesim's binary packets or the dVRK socket "
+        "streamer's JSON (default binary)",
+    )
     st = p.add_argument_group("simulated study")
-    st.add_argument("--study", choices=["phase1", "phase2", "both"],
-                    help="simulate the thesis's matching task instead (default: off)")  # fmt: skip
-    st.add_argument("--participants", type=int,
-                    help="simulated participants, 1..100000 (default 1000)")  # fmt: skip
+    st.add_argument(
+        "--study",
+        choices=["phase1", "phase2", "both"],
+        help="simulate the thesis's matching task instead (default: off)",
+    )
+    st.add_argument(
+        "--participants", type=int, help="simulated participants, 1..100000 (default 1000)"
+    )
     common.add_output_args(
-        p, "teleop",
+        p,
+        "teleop",
         csv="time_s, the session's read-outs (PSM) and the master and slave traces",
-        plot="default", rerun="off",
-    )  # fmt: skip
+        plot="default",
+        rerun="off",
+    )
     p.set_defaults(run=run)
 
 
@@ -203,17 +267,27 @@ def _setup(args, params):
             raise ValidityError(
                 f"--duration must be at most {MAX_DURATION:g} s, got {duration:g} s"
             )
-    setup = Setup(params, _opt(args, "architecture"), scaling, channel, device=device,
-                  intent=intent, renderer=_opt(args, "renderer"), seed=args.seed,
-                  duration=duration)  # fmt: skip
+    setup = Setup(
+        params,
+        _opt(args, "architecture"),
+        scaling,
+        channel,
+        device=device,
+        intent=intent,
+        renderer=_opt(args, "renderer"),
+        seed=args.seed,
+        duration=duration,
+    )
     if setup.architecture == "model" and setup.renderer == "polytopic":
         from tissuesim.teleop.polytopic import PolytopicModel
 
         PolytopicModel(params)  # refuses a set that is not nonlinear-wiechert, before any work
     if setup.steps * setup.dt > MAX_DURATION + 1.0:
         seconds = setup.steps * setup.dt
-        raise ValidityError(f"the palpation would last {seconds:.4g} s, more than "
-                            f"{MAX_DURATION:g} s (fewer --cycles, shorter --hold)")  # fmt: skip
+        raise ValidityError(
+            f"the palpation would last {seconds:.4g} s, more than "
+            f"{MAX_DURATION:g} s (fewer --cycles, shorter --hold)"
+        )
     return setup
 
 
@@ -225,8 +299,10 @@ def _check_depth(args, entry, setup) -> str:
     depth = setup.intent.target / setup.scaling.depth_scale - setup.clearance
     v = entry.validity
     if v is not None and v.thickness_m is not None and depth >= v.thickness_m:
-        raise ValidityError(f"--target {depth * 1e3:.4g} mm is at or beyond the tissue's "
-                            f"{v.thickness_m * 1e3:.4g} mm thickness")  # fmt: skip
+        raise ValidityError(
+            f"--target {depth * 1e3:.4g} mm is at or beyond the tissue's "
+            f"{v.thickness_m * 1e3:.4g} mm thickness"
+        )
     if v is None or depth <= v.depth_m * (1 + 1e-9):
         return ""
     what = f"depth {depth * 1e3:.4g} mm is beyond the {v.depth_m * 1e3:.4g} mm measured"
@@ -332,17 +408,25 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
         if bridge is not None:
             host, port = bridge.address
             seconds = setup.steps * setup.dt
-            print(f"tissuesim teleop: listening on udp://{host}:{port} for {seconds:g} s, "
-                  f"{bridge.wire.name} (packets: docs/teleop.md)", file=sys.stderr)  # fmt: skip
+            print(
+                f"tissuesim teleop: listening on udp://{host}:{port} for {seconds:g} s, "
+                f"{bridge.wire.name} (packets: docs/teleop.md)",
+                file=sys.stderr,
+            )
         with rerun_log.Recorder(outs.rerun, "teleop", meta, tx) as log:
             if slave == "psm":
                 live = common.streamer(log)
 
                 every = max(1, round(1.0 / (setup.dt * rerun_log.FRAMES_PER_SECOND)))
                 every = every if outs.rerun.mode != "off" else 0  # surface frames for rerun
-                loop, rec = run_scene(setup, nodes, master=master, stream=live,
-                                      progress=terminal_progress("teleop"),
-                                      frames_every=every)  # fmt: skip
+                loop, rec = run_scene(
+                    setup,
+                    nodes,
+                    master=master,
+                    stream=live,
+                    progress=terminal_progress("teleop"),
+                    frames_every=every,
+                )
                 log.palpation(rec)
                 table = rec.table()
             else:
@@ -372,9 +456,13 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
         "device_mode": setup.device.mode,
         "force_scale": setup.scaling.force_scale,
         "depth_scale": setup.scaling.depth_scale,
-        "channel": {"delay_s": setup.channel.delay, "jitter_s": setup.channel.jitter,
-                    "loss": setup.channel.loss,
-                    "forward": _counts(loop.forward), "backward": _counts(loop.backward)},
+        "channel": {
+            "delay_s": setup.channel.delay,
+            "jitter_s": setup.channel.jitter,
+            "loss": setup.channel.loss,
+            "forward": _counts(loop.forward),
+            "backward": _counts(loop.backward),
+        },
         "samples": int(loop.trace.t.size),
         "assessment": result.as_dict(),
         "limits": {**setup.limits.as_dict(), "counts": dict(loop.guard.counts)},
@@ -384,12 +472,16 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
         "csv": str(outs.csv),
         "plot": None if outs.plot is None else str(outs.plot),
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
-    }  # fmt: skip
+    }
     if bridge is not None:
-        summary["bridge"] = {"address": list(bridge.address), "format": bridge.wire.name,
-                             "connected": bridge.connected,
-                             "counts": dict(bridge.counts), "rejected": bridge.rejected,
-                             "watchdog_halts_s": master.halts}  # fmt: skip
+        summary["bridge"] = {
+            "address": list(bridge.address),
+            "format": bridge.wire.name,
+            "connected": bridge.connected,
+            "counts": dict(bridge.counts),
+            "rejected": bridge.rejected,
+            "watchdog_halts_s": master.halts,
+        }
     for line in warnings:
         common.warn(f"tissuesim teleop: warning: {line}")
     if args.json:
@@ -408,9 +500,11 @@ def _run(args, entry, setup, slave, nodes, outs, warning, bridge, master) -> int
             )
             return 0
         passive = {True: "passive", False: "not passive", None: "passivity n/a"}[r.passive]
-        print(f"{head}: {outcome}, {passive}; peak slave force {r.peak_force:.4g} N, force "
-              f"error RMS {r.force_error_rms:.3g} N ({100 * r.force_error_relative:.3g} %)"
-              f"{files}")  # fmt: skip
+        print(
+            f"{head}: {outcome}, {passive}; peak slave force {r.peak_force:.4g} N, force "
+            f"error RMS {r.force_error_rms:.3g} N ({100 * r.force_error_relative:.3g} %)"
+            f"{files}"
+        )
     return 0
 
 
@@ -424,8 +518,12 @@ def _outcome(result, no_client: bool) -> str:
 
 
 def _counts(channel) -> dict:
-    return {"sent": channel.sent, "lost": channel.lost, "delivered": channel.delivered,
-            "stale": channel.stale}  # fmt: skip
+    return {
+        "sent": channel.sent,
+        "lost": channel.lost,
+        "delivered": channel.delivered,
+        "stale": channel.stale,
+    }
 
 
 def _columns():
@@ -443,11 +541,14 @@ def _run_study(args) -> int:
     _check_scales(args)
     scales = (20.0, 30.0, 40.0, 50.0) if args.depth_scale is None else (args.depth_scale,)
     config = StudyConfig(
-        depth_scales=scales, force_scale=args.force_scale,
-        delay=_quantity(args, "delay", "time"), hold=_quantity(args, "hold", "time", strict=True),
-        participants=participants, seed=args.seed,
+        depth_scales=scales,
+        force_scale=args.force_scale,
+        delay=_quantity(args, "delay", "time"),
+        hold=_quantity(args, "hold", "time", strict=True),
+        participants=participants,
+        seed=args.seed,
         slave="scene" if args.slave == "psm" else "lumped",
-    )  # fmt: skip
+    )
     from tissuesim.teleop.channel import MAX_DELAY
 
     if config.delay > MAX_DELAY:
@@ -471,8 +572,10 @@ def _run_study(args) -> int:
             s = r.reference_shares()
             shares = ", ".join(f"{k} {100 * v:.1f} %" for k, v in s.items() if v > 0)
             thesis = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r.phase.thesis.items())
-            print(f"{r.phase.name}: real {r.phase.reference} matched to its own model in "
-                  f"{100 * r.match_rate:.1f} % ({shares}); thesis: {thesis}")  # fmt: skip
+            print(
+                f"{r.phase.name}: real {r.phase.reference} matched to its own model in "
+                f"{100 * r.match_rate:.1f} % ({shares}); thesis: {thesis}"
+            )
     return 0
 
 
@@ -486,8 +589,9 @@ def _plot(path, trace, setup, name) -> None:
 
     s, t = trace.series, trace.t
     fs, ds = setup.scaling.force_scale, setup.scaling.depth_scale
-    fig, (top, mid, bottom) = plt.subplots(3, 1, figsize=(9, 8), sharex=True,
-                                           constrained_layout=True)  # fmt: skip
+    fig, (top, mid, bottom) = plt.subplots(
+        3, 1, figsize=(9, 8), sharex=True, constrained_layout=True
+    )
     top.plot(t, 1e3 * s["slave_target_m"], "k--", lw=0.8, label=f"master travel / {ds:g} (target)")
     top.plot(t, 1e3 * s["slave_depth_m"], label="slave depth")
     top.set_ylabel("depth [mm]")
@@ -513,8 +617,9 @@ def _plot_study(path, results) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4.5),
-                             constrained_layout=True, squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        1, len(results), figsize=(5 * len(results), 4.5), constrained_layout=True, squeeze=False
+    )
     for ax, r in zip(axes[0], results, strict=True):
         im = ax.imshow(r.shares, vmin=0, vmax=1, cmap="viridis")
         ticks = np.arange(len(r.labels))
@@ -525,8 +630,15 @@ def _plot_study(path, results) -> None:
         ax.set_title(f"{r.phase.name}: x{r.config.force_scale or r.phase.force_scale:g} force")
         for i in ticks:
             for j in ticks:
-                ax.text(j, i, f"{100 * r.shares[i, j]:.0f}", ha="center", va="center",
-                        color="w" if r.shares[i, j] < 0.5 else "k", fontsize=8)  # fmt: skip
+                ax.text(
+                    j,
+                    i,
+                    f"{100 * r.shares[i, j]:.0f}",
+                    ha="center",
+                    va="center",
+                    color="w" if r.shares[i, j] < 0.5 else "k",
+                    fontsize=8,
+                )
         fig.colorbar(im, ax=ax, shrink=0.8)
     fig.savefig(path, dpi=120, format="png")
     plt.close(fig)

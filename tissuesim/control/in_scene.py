@@ -38,8 +38,7 @@ def control_in_scene(
     session = Session(SceneSpec(**{**vars(spec), "clearance": 0.0}), specific)
     ts = session.timestep
     t = ts * np.arange(int(round(duration / ts)) + 1)
-    driver = ForceControlDriver(t, desired_force(t, peak), specific, tp, pdc, filter_tau,
-                                max_rate)  # fmt: skip
+    driver = ForceControlDriver(t, desired_force(t, peak), specific, tp, pdc, filter_tau, max_rate)
     measured = "arm_force_N" if spec.arm != MOCAP else "force_N"
     rec = session.run(driver)
     force = rec[measured]

@@ -50,9 +50,16 @@ class ForceControlDriver(Driver):
     """Track ``f_desired`` [N] at times ``t`` [s] on the tissue of specific parameters
     ``specific`` with the TP model ``tp`` and PDC gains ``pdc``."""
 
-    def __init__(self, t: np.ndarray, f_desired: np.ndarray, specific: NonlinearWiechert,
-                 tp: TPModel, pdc: PDC, filter_tau: float = FILTER_TAU,
-                 max_rate: float = MAX_RATE):  # fmt: skip
+    def __init__(
+        self,
+        t: np.ndarray,
+        f_desired: np.ndarray,
+        specific: NonlinearWiechert,
+        tp: TPModel,
+        pdc: PDC,
+        filter_tau: float = FILTER_TAU,
+        max_rate: float = MAX_RATE,
+    ):
         self.t, self.f_desired = t, f_desired
         self.specific, self.tp, self.pdc = specific, tp, pdc
         self.filter_tau, self.max_rate = filter_tau, max_rate
@@ -73,8 +80,7 @@ class ForceControlDriver(Driver):
         if sc.arm is not None:
             self.servo = ArmServo(sc, session.model)
             shaft = sc.arm.shaft_indices
-            self.q_surface = sc.arm.ik(sc.to_base(sc.p_surface_world), sc.arm.home,
-                                       active=shaft)  # fmt: skip
+            self.q_surface = sc.arm.ik(sc.to_base(sc.p_surface_world), sc.arm.home, active=shaft)
             self.shaft = np.zeros(sc.arm.nq)
             self.shaft[shaft[-1]] = 1.0  # along the shaft the insertion alone moves the tip
         else:
@@ -88,16 +94,29 @@ class ForceControlDriver(Driver):
         x0 = -float(self._tip[2])
         self.ref.step(max(x0, 0.0), self.ts if k > 1 else 0.0)
         x1, x2 = self.ref.x0[0] - self.ref.d[:, 0]
-        u = control_input(self.ref_params, self.ref.x0[0], x1, x2, self.f_meas,
-                          self.f_desired[k - 1], self.f_desired[k], self.tp, self.pdc,
-                          self.ts)  # fmt: skip
+        u = control_input(
+            self.ref_params,
+            self.ref.x0[0],
+            x1,
+            x2,
+            self.f_meas,
+            self.f_desired[k - 1],
+            self.f_desired[k],
+            self.tp,
+            self.pdc,
+            self.ts,
+        )
         u = min(max(u, -self.max_rate), self.max_rate)
         self.depth_command += u * self.ts
         if self.servo is None:
             self._mocap[2] = self._offset - self.depth_command
         else:
-            self.servo.command(session.data, self.q_surface + self.depth_command * self.shaft,
-                               u * self.shaft, self.f_meas)  # fmt: skip
+            self.servo.command(
+                session.data,
+                self.q_surface + self.depth_command * self.shaft,
+                u * self.shaft,
+                self.f_meas,
+            )
 
     def sensors(self) -> list[Sensor]:
         return [DesiredForce(self)]

@@ -29,8 +29,9 @@ class ContactPath:
         return -self.p_world[:, 2]
 
     @staticmethod
-    def press(history: History, xy: tuple[float, float], clearance: float,
-              dt: float) -> "ContactPath":  # fmt: skip
+    def press(
+        history: History, xy: tuple[float, float], clearance: float, dt: float
+    ) -> "ContactPath":
         """A vertical palpation at ``xy`` [m]: from ``clearance`` [m] above the surface
         down at the protocol's first rate, then the protocol's depth history, on the
         step grid ``dt`` [s]."""

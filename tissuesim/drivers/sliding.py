@@ -43,10 +43,21 @@ class SlidingForceDriver(Driver):
         max_depth: the commanded depth's limit [m] (along the shaft for the PSM).
     """
 
-    def __init__(self, t: np.ndarray, p_base: np.ndarray, engaged: np.ndarray,
-                 f_desired: np.ndarray, ref: NonlinearWiechert, tp: TPModel, pdc: PDC,
-                 sensor, extra: tuple = (), filter_tau: float = FILTER_TAU,
-                 max_rate: float = MAX_RATE, max_depth: float = math.inf):  # fmt: skip
+    def __init__(
+        self,
+        t: np.ndarray,
+        p_base: np.ndarray,
+        engaged: np.ndarray,
+        f_desired: np.ndarray,
+        ref: NonlinearWiechert,
+        tp: TPModel,
+        pdc: PDC,
+        sensor,
+        extra: tuple = (),
+        filter_tau: float = FILTER_TAU,
+        max_rate: float = MAX_RATE,
+        max_depth: float = math.inf,
+    ):
         if not isinstance(ref, NonlinearWiechert):
             raise ParameterError("tissue", "force control needs a nonlinear-wiechert tissue")
         self.t, self.p_base, self.engaged, self.f_desired = t, p_base, engaged, f_desired
@@ -86,9 +97,18 @@ class SlidingForceDriver(Driver):
             x0 = max(-float(self._tip[2]), 0.0)
             self.ref.step(x0, self.ts if self.engaged[k - 1] else 0.0)
             x1, x2 = self.ref.x0[0] - self.ref.d[:, 0]
-            u = control_input(self.ref_params, self.ref.x0[0], x1, x2, self.f_meas,
-                              self.f_desired[k - 1], self.f_desired[k], self.tp, self.pdc,
-                              self.ts)  # fmt: skip
+            u = control_input(
+                self.ref_params,
+                self.ref.x0[0],
+                x1,
+                x2,
+                self.f_meas,
+                self.f_desired[k - 1],
+                self.f_desired[k],
+                self.tp,
+                self.pdc,
+                self.ts,
+            )
             u = min(max(u, -self.max_rate), self.max_rate)
             # a safety limit, as a real controller has: never deeper than max_depth
             self.depth_command = min(max(self.depth_command + u * self.ts, 0.0), self.max_depth)
@@ -104,8 +124,7 @@ class SlidingForceDriver(Driver):
             self._mocap[2] = p[2] - self.depth_command + self._offset
         else:
             q = self.plan.q[k] + self.depth_command * self.shaft
-            self.servo.command(session.data, q, self.qdot[k] + u * self.shaft,
-                               session.tool_force)  # fmt: skip
+            self.servo.command(session.data, q, self.qdot[k] + u * self.shaft, session.tool_force)
 
     def sensors(self) -> list[Sensor]:
         return [DesiredForce(self), self.sensor, *self.extra]

@@ -26,8 +26,12 @@ class CRTKDriver(Driver):
     """Call ``controller(psm, k)`` before every physics step ``k`` at times ``t`` [s]; the
     PSM then servos to the last CRTK command. ``on_start(psm)`` runs once at rest."""
 
-    def __init__(self, t: np.ndarray, controller: Callable[[PSM, int], None],
-                 on_start: Callable[[PSM], None] | None = None):  # fmt: skip
+    def __init__(
+        self,
+        t: np.ndarray,
+        controller: Callable[[PSM, int], None],
+        on_start: Callable[[PSM], None] | None = None,
+    ):
         self.t, self.controller, self.on_start = t, controller, on_start
         self.psm: PSM | None = None
 

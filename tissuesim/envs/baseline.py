@@ -47,9 +47,17 @@ class RasterBaseline:
         hold: averaging time [s]; lift: height while moving [m].
     """
 
-    def __init__(self, env, cols: int = 5, rows: int = 5, spacing: float | None = None,
-                 depth: float | None = None, force_cap: float | None = None,
-                 hold: float = 0.1, lift: float = 3e-4):  # fmt: skip
+    def __init__(
+        self,
+        env,
+        cols: int = 5,
+        rows: int = 5,
+        spacing: float | None = None,
+        depth: float | None = None,
+        force_cap: float | None = None,
+        hold: float = 0.1,
+        lift: float = 3e-4,
+    ):
         env = env.unwrapped
         if not isinstance(env, PalpateEnv):
             raise TypeError("RasterBaseline drives a tissuesim PalpateEnv")
@@ -122,7 +130,8 @@ class RasterBaseline:
         a[3:5] = np.clip(self.estimate / self.half, -1, 1)
         # the command moves as the environment will move it: clipped, then clamped
         moved = MAX_ALONG * float(a[0]) * np.asarray(u) + MAX_ACROSS * (
-            float(a[1]) * np.asarray(e1) + float(a[2]) * np.asarray(e2))  # fmt: skip
+            float(a[1]) * np.asarray(e1) + float(a[2]) * np.asarray(e2)
+        )
         lo, hi = self.env.workspace
         self.cmd = np.clip(self.cmd + moved * self.period, lo, hi)
         return a
@@ -131,9 +140,16 @@ class RasterBaseline:
         """The map of the points pressed so far [N/m], at the positions held."""
         S = self.force / self.depth_at
         zero = np.zeros(S.size)
-        return detection.StiffnessMap(self.at[:, 0], self.at[:, 1], S, zero, self.depth_at,
-                                      self.force, (self.rows, self.cols),
-                                      (self.spacing, self.spacing))  # fmt: skip
+        return detection.StiffnessMap(
+            self.at[:, 0],
+            self.at[:, 1],
+            S,
+            zero,
+            self.depth_at,
+            self.force,
+            (self.rows, self.cols),
+            (self.spacing, self.spacing),
+        )
 
     def _conclude(self) -> None:
         m = self.stiffness_map()

@@ -88,8 +88,18 @@ MAX_GRID = 256
 MAX_DEPTH = 0.02
 """[m] deepest ``max_depth``: the tissue's thickness (as ``tissuesim palpate``)."""
 
-OBS_NAMES = ("tip_x_m", "tip_y_m", "tip_z_m", "shaft_x", "shaft_y", "shaft_z", "force_x_N",
-             "force_y_N", "force_z_N", "time_s")  # fmt: skip
+OBS_NAMES = (
+    "tip_x_m",
+    "tip_y_m",
+    "tip_z_m",
+    "shaft_x",
+    "shaft_y",
+    "shaft_z",
+    "force_x_N",
+    "force_y_N",
+    "force_z_N",
+    "time_s",
+)
 ACTION_NAMES = ("v_along", "v_across_1", "v_across_2", "estimate_x", "estimate_y")
 
 
@@ -120,11 +130,14 @@ class InclusionPrior:
         for name, low in (("radius", 0.0), ("ratio", 0.0), ("depth", None)):
             pair = getattr(self, name)
             ok = isinstance(pair, tuple) and len(pair) == 2 and all(_finite(v) for v in pair)
-            if not (ok and pair[0] <= pair[1] and (pair[0] > low if low is not None
-                                                   else pair[0] >= 0)):  # fmt: skip
+            if not (
+                ok and pair[0] <= pair[1] and (pair[0] > low if low is not None else pair[0] >= 0)
+            ):
                 bound = "0 <= low" if low is None else "0 < low"
-                raise ParameterError(f"prior.{name}", f"must be finite (low, high) with "
-                                     f"{bound} <= high, got {pair!r}")  # fmt: skip
+                raise ParameterError(
+                    f"prior.{name}",
+                    f"must be finite (low, high) with {bound} <= high, got {pair!r}",
+                )
         if not (_finite(self.transition) and self.transition >= 0):
             raise ParameterError(
                 "prior.transition", f"must be finite and >= 0 m, got {self.transition!r}"
@@ -133,10 +146,14 @@ class InclusionPrior:
     def draw(self, rng: np.random.Generator) -> Disc:
         centre = rng.uniform(-self.extent, self.extent, 2)
         ratio = math.exp(rng.uniform(math.log(self.ratio[0]), math.log(self.ratio[1])))
-        return Disc(stiffness_scale=ratio, transition=self.transition,
-                    depth=float(rng.uniform(*self.depth)), name="inclusion",
-                    center=(float(centre[0]), float(centre[1])),
-                    radius=float(rng.uniform(*self.radius)))  # fmt: skip
+        return Disc(
+            stiffness_scale=ratio,
+            transition=self.transition,
+            depth=float(rng.uniform(*self.depth)),
+            name="inclusion",
+            center=(float(centre[0]), float(centre[1])),
+            radius=float(rng.uniform(*self.radius)),
+        )
 
 
 class PalpateEnv(gym.Env):
@@ -165,14 +182,24 @@ class PalpateEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1000}
 
-    def __init__(self, grid: int = 32, arm: str = "mocap", control_period: int = 1,
-                 time_budget: float = 30.0, indenter: Indenter | None = None,
-                 tissue: str = "beef-liver-nonlinear-specific",
-                 prior: InclusionPrior | None = None,
-                 sensor: ForceSensorModel = THESIS_SENSOR, max_depth: float | None = None,
-                 safe_force: float = 0.02, force_limit: float = 0.5, w_force: float = 1.0,
-                 render_mode: str | None = None, width: int = 480,
-                 height: int = 480):  # fmt: skip
+    def __init__(
+        self,
+        grid: int = 32,
+        arm: str = "mocap",
+        control_period: int = 1,
+        time_budget: float = 30.0,
+        indenter: Indenter | None = None,
+        tissue: str = "beef-liver-nonlinear-specific",
+        prior: InclusionPrior | None = None,
+        sensor: ForceSensorModel = THESIS_SENSOR,
+        max_depth: float | None = None,
+        safe_force: float = 0.02,
+        force_limit: float = 0.5,
+        w_force: float = 1.0,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+    ):
         _check_arguments(locals())
         self.render_mode, self.width, self.height = render_mode, width, height
         self.indenter = indenter or Indenter("sphere", 0.003)
@@ -192,11 +219,11 @@ class PalpateEnv(gym.Env):
         self.grid = GridSpec(grid, grid, PATCH_SIDE / grid)
         if self.prior.extent + self.prior.radius[1] > PATCH_SIDE / 2:
             raise ParameterError(
-                "prior", f"an inclusion (extent {self.prior.extent} m + radius "
-                f"{self.prior.radius[1]} m) must fit on the {PATCH_SIDE} m patch"
-            )  # fmt: skip
-        spec = scene.SceneSpec(arm=arm, indenter=self.indenter, grid=self.grid,
-                               clearance=CEILING)  # fmt: skip
+                "prior",
+                f"an inclusion (extent {self.prior.extent} m + radius "
+                f"{self.prior.radius[1]} m) must fit on the {PATCH_SIDE} m patch",
+            )
+        spec = scene.SceneSpec(arm=arm, indenter=self.indenter, grid=self.grid, clearance=CEILING)
         self.scene = scene.build(spec)
         self.model = self.scene.compile()  # physics options: the world file's
         self.data = mujoco.MjData(self.model)
@@ -220,10 +247,12 @@ class PalpateEnv(gym.Env):
         cap = np.float32(OPTOFORCE_CAPACITY)
         end = np.float32(self.time_budget + control_period * self.dt)
         margin = 1e-3  # the arm's tip may stray from its command by its tracking error
-        low = np.array([*(np.array(self._lo) - margin), -1, -1, -1, -cap, -cap, -cap, 0.0],
-                       dtype=np.float32)  # fmt: skip
-        high = np.array([*(np.array(self._hi) + margin), 1, 1, 1, cap, cap, cap, end],
-                        dtype=np.float32)  # fmt: skip
+        low = np.array(
+            [*(np.array(self._lo) - margin), -1, -1, -1, -cap, -cap, -cap, 0.0], dtype=np.float32
+        )
+        high = np.array(
+            [*(np.array(self._hi) + margin), 1, 1, 1, cap, cap, cap, end], dtype=np.float32
+        )
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (5,), dtype=np.float32)
         self._obs = np.zeros(10, dtype=np.float32)
@@ -283,8 +312,7 @@ class PalpateEnv(gym.Env):
         a = [min(max(x, -1.0), 1.0) for x in _checked_action(action)]
         u = self._shaft()
         e1, e2 = _across(u)
-        v = [MAX_ALONG * a[0] * u[i] + MAX_ACROSS * (a[1] * e1[i] + a[2] * e2[i])
-             for i in range(3)]  # fmt: skip
+        v = [MAX_ALONG * a[0] * u[i] + MAX_ACROSS * (a[1] * e1[i] + a[2] * e2[i]) for i in range(3)]
         hx, hy = self.grid.size[0] / 2, self.grid.size[1] / 2
         self.estimate = (a[3] * hx, a[4] * hy)
         lo, hi, dt, p = self._lo, self._hi, self.dt, self.p_des
@@ -325,8 +353,9 @@ class PalpateEnv(gym.Env):
         context can be made this raises Gymnasium's ``DependencyNotInstalled`` saying so.
         """
         if self.render_mode is None:
-            gym.logger.warn('render() without a render mode: make the environment with '
-                            'render_mode="rgb_array"')  # fmt: skip
+            gym.logger.warn(
+                'render() without a render mode: make the environment with render_mode="rgb_array"'
+            )
             return None
         if self._renderer is None:
             self._renderer = _renderer(self.model, self.height, self.width)
@@ -401,9 +430,14 @@ class PalpateEnv(gym.Env):
         c = self.inclusion.center
         e = math.hypot(self.estimate[0] - c[0], self.estimate[1] - c[1])
         inc = self.inclusion
-        return {"localisation_error_m": e, "success": e <= inc.radius, "inclusion_center_m": c,
-                "inclusion_radius_m": inc.radius, "stiffness_ratio": inc.stiffness_scale,
-                "force_N": self.force}  # fmt: skip
+        return {
+            "localisation_error_m": e,
+            "success": e <= inc.radius,
+            "inclusion_center_m": c,
+            "inclusion_radius_m": inc.radius,
+            "stiffness_ratio": inc.stiffness_scale,
+            "force_N": self.force,
+        }
 
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -432,12 +466,11 @@ def _checked_action(action) -> list[float]:
     except (TypeError, ValueError):
         raise ActionError(f"action: expected 5 numbers {ACTION_NAMES}, got {action!r}") from None
     if a.shape != (5,):
-        raise ActionError(
-            f"action: expected shape (5,) {ACTION_NAMES}, got shape {a.shape}"
-        )  # fmt: skip
+        raise ActionError(f"action: expected shape (5,) {ACTION_NAMES}, got shape {a.shape}")
     if not np.isfinite(a).all():
-        bad = ", ".join(f"{n}={v}" for n, v in zip(ACTION_NAMES, a, strict=True)
-                        if not math.isfinite(v))  # fmt: skip
+        bad = ", ".join(
+            f"{n}={v}" for n, v in zip(ACTION_NAMES, a, strict=True) if not math.isfinite(v)
+        )
         raise ActionError(f"action: values must be finite, got {bad}")
     return a.tolist()
 
@@ -454,30 +487,46 @@ def _check_arguments(a: dict) -> None:
     """Every constructor argument of :class:`PalpateEnv`, or one :class:`ParameterError`
     (a ``ValueError``) naming the first bad one."""
     checks = (
-        ("grid", _whole(a["grid"]) and 1 <= a["grid"] <= MAX_GRID,
-         f"an integer from 1 to {MAX_GRID} (nodes per side of the patch)"),
+        (
+            "grid",
+            _whole(a["grid"]) and 1 <= a["grid"] <= MAX_GRID,
+            f"an integer from 1 to {MAX_GRID} (nodes per side of the patch)",
+        ),
         ("arm", a["arm"] in ARMS, f"one of {ARMS}"),
-        ("control_period", _whole(a["control_period"]) and a["control_period"] >= 1,
-         "an integer >= 1 (physics steps per environment step)"),
+        (
+            "control_period",
+            _whole(a["control_period"]) and a["control_period"] >= 1,
+            "an integer >= 1 (physics steps per environment step)",
+        ),
         ("time_budget", _finite(a["time_budget"]) and a["time_budget"] > 0, "finite and > 0 s"),
-        ("indenter", a["indenter"] is None or isinstance(a["indenter"], Indenter),
-         "an Indenter or None"),
+        (
+            "indenter",
+            a["indenter"] is None or isinstance(a["indenter"], Indenter),
+            "an Indenter or None",
+        ),
         ("tissue", isinstance(a["tissue"], str), "a tissue library name"),
-        ("prior", a["prior"] is None or isinstance(a["prior"], InclusionPrior),
-         "an InclusionPrior or None"),
+        (
+            "prior",
+            a["prior"] is None or isinstance(a["prior"], InclusionPrior),
+            "an InclusionPrior or None",
+        ),
         ("sensor", isinstance(a["sensor"], ForceSensorModel), "a ForceSensorModel"),
-        ("max_depth", a["max_depth"] is None
-         or (_finite(a["max_depth"]) and 0 < a["max_depth"] <= MAX_DEPTH),
-         f"None or finite in (0, {MAX_DEPTH}] m (the tissue's thickness)"),
+        (
+            "max_depth",
+            a["max_depth"] is None or (_finite(a["max_depth"]) and 0 < a["max_depth"] <= MAX_DEPTH),
+            f"None or finite in (0, {MAX_DEPTH}] m (the tissue's thickness)",
+        ),
         ("safe_force", _finite(a["safe_force"]) and a["safe_force"] > 0, "finite and > 0 N"),
         ("force_limit", _finite(a["force_limit"]) and a["force_limit"] > 0, "finite and > 0 N"),
         ("w_force", _finite(a["w_force"]) and a["w_force"] >= 0, "finite and >= 0 [1/s]"),
-        ("render_mode", a["render_mode"] in (None, *PalpateEnv.metadata["render_modes"]),
-         f"None or one of {PalpateEnv.metadata['render_modes']}"),
+        (
+            "render_mode",
+            a["render_mode"] in (None, *PalpateEnv.metadata["render_modes"]),
+            f"None or one of {PalpateEnv.metadata['render_modes']}",
+        ),
         ("width", _whole(a["width"]) and 1 <= a["width"] <= 4096, "an integer in 1..4096 [px]"),
-        ("height", _whole(a["height"]) and 1 <= a["height"] <= 4096,
-         "an integer in 1..4096 [px]"),
-    )  # fmt: skip
+        ("height", _whole(a["height"]) and 1 <= a["height"] <= 4096, "an integer in 1..4096 [px]"),
+    )
     for name, ok, what in checks:
         if not ok:
             raise ParameterError(name, f"must be {what}, got {a[name]!r}")

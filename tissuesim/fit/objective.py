@@ -47,8 +47,9 @@ truncation and rounding both near 1e-11 relative)."""
 def network_vector(net: Network) -> np.ndarray:
     """The parameters of a one-element network in the order of :func:`network_gradient`:
     ``k0, kappa0, b0, delta, k_j, kappa_j, b_j`` (branches in order)."""
-    return np.concatenate([net.k0, net.kappa0, net.b0, net.delta,
-                           net.k[:, 0], net.kappa[:, 0], net.b[:, 0]])  # fmt: skip
+    return np.concatenate(
+        [net.k0, net.kappa0, net.b0, net.delta, net.k[:, 0], net.kappa[:, 0], net.b[:, 0]]
+    )
 
 
 def network_gradient(net: Network, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,8 +85,9 @@ class Objective:
 
     def __init__(self, space: Space, curves: list[FitCurve], weighting: str = "peak"):
         if weighting not in WEIGHTINGS:
-            raise ParameterError("weighting", f"must be one of {', '.join(WEIGHTINGS)}, "
-                                 f"got {weighting!r}")  # fmt: skip
+            raise ParameterError(
+                "weighting", f"must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}"
+            )
         self.space = space
         self.curves = curves
         self.weighting = weighting
@@ -94,14 +96,18 @@ class Objective:
         self._root_n = root_n
         self._eps = [REL_FLOOR * c.peak for c in curves]
         if weighting == "peak":  # as before the weightings: a failed set costs 1e3 N a sample
-            self._w = [np.full(c.samples, 1.0 / (c.peak * r))
-                       for c, r in zip(curves, root_n, strict=True)]  # fmt: skip
+            self._w = [
+                np.full(c.samples, 1.0 / (c.peak * r)) for c, r in zip(curves, root_n, strict=True)
+            ]
             self._fail = np.concatenate([FAIL * w for w in self._w])
         else:
-            self._w = [1.0 / (np.maximum(np.abs(c.f), e) * r)
-                       for c, e, r in zip(curves, self._eps, root_n, strict=True)]  # fmt: skip
-            self._fail = np.concatenate([np.full(c.samples, FAIL / r)
-                                         for c, r in zip(curves, root_n, strict=True)])  # fmt: skip
+            self._w = [
+                1.0 / (np.maximum(np.abs(c.f), e) * r)
+                for c, e, r in zip(curves, self._eps, root_n, strict=True)
+            ]
+            self._fail = np.concatenate(
+                [np.full(c.samples, FAIL / r) for c, r in zip(curves, root_n, strict=True)]
+            )
         self._cache: tuple[bytes, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------ forces

@@ -76,8 +76,9 @@ def fit(
     if optimizer == "lsq" and cost != "wls":
         raise ParameterError("cost", "least squares minimises 'wls'; use --optimizer nm for 'rmse'")
     if weighting not in WEIGHTINGS:
-        raise ParameterError("weighting", f"must be one of {', '.join(WEIGHTINGS)}, "
-                             f"got {weighting!r}")  # fmt: skip
+        raise ParameterError(
+            "weighting", f"must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}"
+        )
     if jacobian not in JACOBIANS:
         raise ParameterError("jacobian", f"must be 'exact' or 'fd', got {jacobian!r}")
     if not curves:
@@ -88,8 +89,9 @@ def fit(
     used_jac = jacobian if obj.exact else "fd"
     with threadpool_limits(BLAS_THREADS, user_api="blas"):
         if optimizer == "lsq":
-            theta, used = _least_squares(obj, starts, screen, seed, used_jac,
-                                         max_evaluations, tolerance)  # fmt: skip
+            theta, used = _least_squares(
+                obj, starts, screen, seed, used_jac, max_evaluations, tolerance
+            )
         else:
             theta, used = _nelder_mead(obj, cost), 1
         result = build(obj, theta, optimizer, cost, used, time.perf_counter() - t0, used_jac)
@@ -131,9 +133,17 @@ def _least_squares(
     for i in order:
         x0 = np.clip(cands[i], space.lower + 1e-9, space.upper - 1e-9)
         sol = least_squares(
-            fun, x0, jac=jac, bounds=(space.lower, space.upper),
-            method="trf", x_scale=1.0, ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev,
-        )  # fmt: skip
+            fun,
+            x0,
+            jac=jac,
+            bounds=(space.lower, space.upper),
+            method="trf",
+            x_scale=1.0,
+            ftol=tol,
+            xtol=tol,
+            gtol=tol,
+            max_nfev=max_nfev,
+        )
         if sol.cost < best_cost:
             best, best_cost = sol.x, sol.cost
     return best, len(order)
@@ -152,10 +162,17 @@ def _nelder_mead(obj: Objective, cost: str) -> np.ndarray:
     # fminsearch's defaults: 200 n evaluations, tolerances 1e-4 (on log-parameters here)
     scale = f(space.start)
     sol = minimize(
-        f, space.start, method="Nelder-Mead",
-        options={"maxfev": 200 * n, "maxiter": 200 * n, "xatol": 1e-4,
-                 "fatol": 1e-4 * scale, "adaptive": n > 4},
-    )  # fmt: skip
+        f,
+        space.start,
+        method="Nelder-Mead",
+        options={
+            "maxfev": 200 * n,
+            "maxiter": 200 * n,
+            "xatol": 1e-4,
+            "fatol": 1e-4 * scale,
+            "adaptive": n > 4,
+        },
+    )
     return space.clip(sol.x)
 
 

@@ -90,8 +90,11 @@ class Posterior:
         sd = self.samples.std(axis=0)
         lo, hi = np.percentile(self.samples, (2.5, 97.5), axis=0)
         touch = (lo - self.lower < BOUND_MARGIN) | (self.upper - hi < BOUND_MARGIN)
-        return [n for n, s, t in zip(self.names, sd, touch, strict=True)
-                if t or not s <= UNDETERMINED_REL_SE]  # fmt: skip
+        return [
+            n
+            for n, s, t in zip(self.names, sd, touch, strict=True)
+            if t or not s <= UNDETERMINED_REL_SE
+        ]
 
     def summary(self) -> dict:
         v = self.values
@@ -101,7 +104,9 @@ class Posterior:
             "prior": self.prior,
             "likelihood": "Gaussian residuals per curve, noise level integrated out "
             "(Jeffreys prior)",
-            "walkers": self.walkers, "steps": self.steps, "burn": self.burn,
+            "walkers": self.walkers,
+            "steps": self.steps,
+            "burn": self.burn,
             "kept_samples": int(self.samples.shape[0]),
             "acceptance_fraction": self.acceptance,
             "autocorrelation_time_steps": dict(zip(self.names, self.tau.tolist(), strict=True)),
@@ -117,7 +122,7 @@ class Posterior:
             "wall_time_s": self.wall_time_s,
             "evaluations": self.evaluations,
             "samples_per_s": self.evaluations / self.wall_time_s if self.wall_time_s else None,
-        }  # fmt: skip
+        }
 
 
 def sample(
@@ -158,8 +163,7 @@ def sample(
 
     def ssr(thetas: np.ndarray) -> np.ndarray:
         """Sum of squared weighted residuals of every curve ``(P, curves)`` (inf: invalid)."""
-        parts = [np.sum(obj.weigh(j, f) ** 2, axis=0) for j, f in
-                 enumerate(obj.forces(thetas))]  # fmt: skip
+        parts = [np.sum(obj.weigh(j, f) ** 2, axis=0) for j, f in enumerate(obj.forces(thetas))]
         out = np.stack(parts, axis=1)
         return np.where(np.isfinite(out), out, np.inf)
 
@@ -192,11 +196,23 @@ def sample(
     converged = bool(np.all(np.isfinite(tau)) and kept > CONVERGED_TAUS * np.max(tau))
     noise = _noise(obj, chain, ssr, counts, rng)
     return Posterior(
-        names=space.names, samples=chain, log_prob=lp, prior=prior, walkers=walkers,
-        steps=steps, burn=burn, acceptance=float(np.mean(sampler.acceptance_fraction)),
-        tau=tau, ess=ess, converged=converged, noise=noise, lower=space.lower,
-        upper=space.upper, wall_time_s=wall, evaluations=obj.evaluations - evaluations0,
-    )  # fmt: skip
+        names=space.names,
+        samples=chain,
+        log_prob=lp,
+        prior=prior,
+        walkers=walkers,
+        steps=steps,
+        burn=burn,
+        acceptance=float(np.mean(sampler.acceptance_fraction)),
+        tau=tau,
+        ess=ess,
+        converged=converged,
+        noise=noise,
+        lower=space.lower,
+        upper=space.upper,
+        wall_time_s=wall,
+        evaluations=obj.evaluations - evaluations0,
+    )
 
 
 def start_spread(rel_std_errors: dict[str, float]) -> np.ndarray:
@@ -214,8 +230,11 @@ def _noise(obj: Objective, chain, ssr, counts, rng, draws: int = 400) -> list[di
     out = []
     for j, (c, n) in enumerate(zip(obj.curves, counts, strict=True)):
         sigma = np.sqrt(s[:, j] / (2.0 * rng.gamma(n / 2.0, 1.0, size=s.shape[0])))
-        entry = {"curve": c.name, "weighted_mean": float(sigma.mean()),
-                 "weighted_95": [float(v) for v in np.percentile(sigma, (2.5, 97.5))]}  # fmt: skip
+        entry = {
+            "curve": c.name,
+            "weighted_mean": float(sigma.mean()),
+            "weighted_95": [float(v) for v in np.percentile(sigma, (2.5, 97.5))],
+        }
         if obj.weighting == "peak":  # weighted residual = error / (peak sqrt N)
             scale = c.peak * math.sqrt(n)
             entry["mean_N"] = float(sigma.mean() * scale)

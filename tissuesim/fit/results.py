@@ -106,12 +106,16 @@ def curve_errors(c, f: np.ndarray) -> CurveFit:
         modulus = small_strain_modulus(c.x[window], c.f[window])
         error = small_strain_modulus(c.x[window], f[window]) / modulus - 1.0
     return CurveFit(
-        name=c.name, samples=c.samples, peak_force_N=c.peak, rmse_N=rmse,
+        name=c.name,
+        samples=c.samples,
+        peak_force_N=c.peak,
+        rmse_N=rmse,
         rmse_fraction_of_peak=rmse / c.peak,
         max_error_fraction_of_peak=float(np.max(np.abs(r)) / c.peak),
-        ideal_step=c.ideal_step, small_strain_modulus_N_per_m=modulus,
+        ideal_step=c.ideal_step,
+        small_strain_modulus_N_per_m=modulus,
         small_strain_modulus_error=error,
-    )  # fmt: skip
+    )
 
 
 def build(obj: Objective, theta, optimizer, cost, starts, wall, jacobian) -> FitResult:
@@ -125,34 +129,53 @@ def build(obj: Objective, theta, optimizer, cost, starts, wall, jacobian) -> Fit
     ssr = float(e @ e)
     aic = n_obs * math.log(ssr / n_obs) + 2 * p
     bic = n_obs * math.log(ssr / n_obs) + p * math.log(n_obs)
-    wres, jac = obj.residuals_and_jacobian(theta) if jacobian == "exact" else (
-        obj.residuals(theta)[0], obj.jacobian(theta))  # fmt: skip
+    wres, jac = (
+        obj.residuals_and_jacobian(theta)
+        if jacobian == "exact"
+        else (obj.residuals(theta)[0], obj.jacobian(theta))
+    )
     rel_se, corr, flat = gauss_newton(jac, wres)
     names = list(space.names)
     undet = undetermined(names, rel_se, flat)
     values = np.exp(theta)
-    at_bounds = [n for n, th, lo, hi in zip(names, theta, space.lower, space.upper, strict=True)
-                 if th - lo < 1e-3 or hi - th < 1e-3]  # fmt: skip
+    at_bounds = [
+        n
+        for n, th, lo, hi in zip(names, theta, space.lower, space.upper, strict=True)
+        if th - lo < 1e-3 or hi - th < 1e-3
+    ]
     return FitResult(
-        model=params, optimizer=optimizer, cost=cost, curves=per_curve,
-        rmse_sum_N=float(sum(c.rmse_N for c in per_curve)), wls=float(wres @ wres),
-        aic=aic, bic=bic,
+        model=params,
+        optimizer=optimizer,
+        cost=cost,
+        curves=per_curve,
+        rmse_sum_N=float(sum(c.rmse_N for c in per_curve)),
+        wls=float(wres @ wres),
+        aic=aic,
+        bic=bic,
         std_errors={n: float(v * s) for n, v, s in zip(names, values, rel_se, strict=True)},
         rel_std_errors={n: float(s) for n, s in zip(names, rel_se, strict=True)},
-        correlations=np.round(corr, 6).tolist(), undetermined=undet,
+        correlations=np.round(corr, 6).tolist(),
+        undetermined=undet,
         hints=pinning.hints(undet, params.as_dict(), curves),
-        at_bounds=at_bounds, evaluations=obj.evaluations, wall_time_s=wall, starts=starts,
-        discretisation_error=discretisation_error(params, curves, forces), forces=forces,
-        weighting=obj.weighting, jacobian=jacobian, theta=np.asarray(theta, dtype=float),
-    )  # fmt: skip
+        at_bounds=at_bounds,
+        evaluations=obj.evaluations,
+        wall_time_s=wall,
+        starts=starts,
+        discretisation_error=discretisation_error(params, curves, forces),
+        forces=forces,
+        weighting=obj.weighting,
+        jacobian=jacobian,
+        theta=np.asarray(theta, dtype=float),
+    )
 
 
 def discretisation_error(params: ModelParams, curves, forces) -> float:
     """Largest change of the fitted forces, as a fraction of peak, when the step is quartered."""
     worst = 0.0
     for c, f in zip(curves, forces, strict=True):
-        fine = np.interp(np.arange(4 * (c.t_sim.size - 1) + 1) / 4, np.arange(c.t_sim.size),
-                         c.t_sim)  # fmt: skip
+        fine = np.interp(
+            np.arange(4 * (c.t_sim.size - 1) + 1) / 4, np.arange(c.t_sim.size), c.t_sim
+        )
         x = np.interp(fine, c.t_sim, c.x_sim)
         if c.ideal_step:
             x = np.full_like(fine, c.x_sim[0])

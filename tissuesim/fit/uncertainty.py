@@ -41,5 +41,8 @@ def gauss_newton(jac: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 def undetermined(names, rel_se, flat) -> list[str]:
     """Names whose relative standard error exceeds the threshold, or on a flat direction."""
-    return [n for n, s, fl in zip(names, rel_se, flat, strict=True)
-            if fl or not s <= UNDETERMINED_REL_SE]  # fmt: skip
+    return [
+        n
+        for n, s, fl in zip(names, rel_se, flat, strict=True)
+        if fl or not s <= UNDETERMINED_REL_SE
+    ]

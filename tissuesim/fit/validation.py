@@ -53,9 +53,12 @@ class Validation:
         return float(np.max([c.rmse_fraction_of_peak for c in self.left_out]))
 
     def summary(self) -> dict:
-        return {"model": self.model, "predictive_error_fraction_of_peak": self.predictive_error,
-                "worst_error_fraction_of_peak": self.worst_error,
-                "left_out": [vars(c) for c in self.left_out]}  # fmt: skip
+        return {
+            "model": self.model,
+            "predictive_error_fraction_of_peak": self.predictive_error,
+            "worst_error_fraction_of_peak": self.worst_error,
+            "left_out": [vars(c) for c in self.left_out],
+        }
 
 
 def rank(validations: list[Validation]) -> list[Validation]:
@@ -85,7 +88,13 @@ def leave_one_out(model: str | type[ModelParams], curves: list[FitCurve], **fit_
         r = fit(cls, curves[:i] + curves[i + 1 :], **fit_kw)
         err = predict(r.model, c) - c.f
         rmse = float(np.sqrt(np.mean(err**2)))
-        out.append(LeftOut(name=c.name, rmse_N=rmse, rmse_fraction_of_peak=rmse / c.peak,
-                           max_error_fraction_of_peak=float(np.max(np.abs(err)) / c.peak),
-                           params=r.model.as_dict()))  # fmt: skip
+        out.append(
+            LeftOut(
+                name=c.name,
+                rmse_N=rmse,
+                rmse_fraction_of_peak=rmse / c.peak,
+                max_error_fraction_of_peak=float(np.max(np.abs(err)) / c.peak),
+                params=r.model.as_dict(),
+            )
+        )
     return Validation(model=cls.name, left_out=out)

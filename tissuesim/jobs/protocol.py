@@ -86,9 +86,10 @@ def read_history(path: str) -> protocols.History:
     first sample [s], depths [m]."""
     curve = read_curve(path, require_force=False)
     return protocols.from_samples(
-        curve.t - curve.t[0], curve.x, {"protocol": "file", "file": str(path),
-                                        "rows": int(curve.t.size)}
-    )  # fmt: skip
+        curve.t - curve.t[0],
+        curve.x,
+        {"protocol": "file", "file": str(path), "rows": int(curve.t.size)},
+    )
 
 
 def check_samples(duration: float, dt: float, corners: int, hint: str) -> None:

@@ -7,9 +7,13 @@ from tissuesim.library import Entry, Violation
 
 
 def check_range(
-    command: str, entry: Entry | None, p: Protocol, depth: float, force: bool,
+    command: str,
+    entry: Entry | None,
+    p: Protocol,
+    depth: float,
+    force: bool,
     thickness: float | None,
-) -> str:  # fmt: skip
+) -> str:
     """Refuse a job beyond the tissue's thickness, and one outside the range ``entry`` was
     measured over unless ``force``.
 

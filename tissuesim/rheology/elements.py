@@ -76,8 +76,9 @@ class Elements:
         x_new = np.asarray(x0_new, dtype=float)
         if x_new.shape != self.x0.shape:
             x_new = np.broadcast_to(x_new, self.x0.shape).copy()
-        if not kernel.advance(x_new, float(dt), self.pe, self.pb, self.pid, self.gated, self.se,
-                              self.sb):  # fmt: skip
+        if not kernel.advance(
+            x_new, float(dt), self.pe, self.pb, self.pid, self.gated, self.se, self.sb
+        ):
             raise ModelValidityError(overflow_message(self.x0))
         return self.force
 

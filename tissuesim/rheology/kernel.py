@@ -193,8 +193,9 @@ def _law(which: int, k, kappa, d) -> np.ndarray:
     if np.ndim(k) == 0 and np.ndim(kappa) == 0 and np.ndim(d) == 0:
         return np.asarray(_law_one(which, float(k), float(kappa), float(d)))
     shape = np.broadcast_shapes(np.shape(k), np.shape(kappa), np.shape(d))
-    k, kappa, d = (np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).ravel()
-                   for a in (k, kappa, d))  # fmt: skip
+    k, kappa, d = (
+        np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).ravel() for a in (k, kappa, d)
+    )
     out = np.empty(d.size)
     _law_flat(which, k, kappa, d, out)
     return out.reshape(shape)
@@ -363,8 +364,7 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
     n_fast = 0
     if h > 0.0 and not gated:
         uniform = pe.shape[1] == 1
-        _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff,
-                   fast)  # fmt: skip
+        _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff, fast)
         for i in range(s.shape[0]):
             n_fast += fast[i]
     else:
@@ -384,8 +384,9 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
     else:
         if n_fast:
             _commit_fast_branches(sb, D, E, FJ, fast)
-        code = _contact_nodes(s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, D, E,
-                              FJ, fast)  # fmt: skip
+        code = _contact_nodes(
+            s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, D, E, FJ, fast
+        )
     total, deepest = 0.0, -math.inf
     for i in range(s.shape[0]):
         total += se[3, i]
@@ -460,9 +461,17 @@ def contact_scratch(n: int, nb: int) -> tuple:
     ``stiff`` marks from step to step the branches that take the wide phi1 (it decides
     the cost alone, not the results)."""
     branch = lambda rows=nb: np.zeros((rows, n))  # noqa: E731
-    return (np.zeros(n), np.zeros(n), branch(), branch(), branch(), branch(max(nb, 1)),
-            np.zeros(n, dtype=np.int64), np.zeros(nb, dtype=np.uint8),
-            np.zeros(n, dtype=np.uint8))  # fmt: skip
+    return (
+        np.zeros(n),
+        np.zeros(n),
+        branch(),
+        branch(),
+        branch(),
+        branch(max(nb, 1)),
+        np.zeros(n, dtype=np.int64),
+        np.zeros(nb, dtype=np.uint8),
+        np.zeros(n, dtype=np.uint8),
+    )
 
 
 @njit(inline="always", cache=True)
@@ -496,9 +505,9 @@ def _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, dou
     if uniform:
         kob, kap = pb[2, j, 0], pb[1, j, 0]
         for i in range(s.shape[0]):
-            dj, poly, k, p, ok, beyond = _fast_branch(kob, kap, h, d_old[i], ekd[i],
-                                                          s[i] - r0[i], lo, hi,
-                                                          doubled)  # fmt: skip
+            dj, poly, k, p, ok, beyond = _fast_branch(
+                kob, kap, h, d_old[i], ekd[i], s[i] - r0[i], lo, hi, doubled
+            )
             fast[i] &= ok
             seen |= beyond
             bits[i] = (np.int64(k) + 1023) << 52
@@ -506,9 +515,9 @@ def _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, dou
     else:
         kob_n, kap_n = pb[2, j], pb[1, j]
         for i in range(s.shape[0]):
-            dj, poly, k, p, ok, beyond = _fast_branch(kob_n[i], kap_n[i], h, d_old[i],
-                                                          ekd[i], s[i] - r0[i], lo, hi,
-                                                          doubled)  # fmt: skip
+            dj, poly, k, p, ok, beyond = _fast_branch(
+                kob_n[i], kap_n[i], h, d_old[i], ekd[i], s[i] - r0[i], lo, hi, doubled
+            )
             fast[i] &= ok
             seen |= beyond
             bits[i] = (np.int64(k) + 1023) << 52
@@ -517,8 +526,7 @@ def _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, dou
 
 
 @njit(inline="always", cache=True)
-def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff,
-               fast):  # fmt: skip
+def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff, fast):
     """Evaluate every node at ``s`` as :func:`node` would: force ``F``, tangent ``KT``,
     and per branch the extension ``D``, ``exp(kappa D)`` ``E``, force ``FJ``, phi1 ``P``;
     mark in ``fast`` the nodes whose result can be committed as it is (phi1 in range,

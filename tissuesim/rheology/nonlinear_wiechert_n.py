@@ -75,8 +75,13 @@ class NonlinearWiechertN(ModelParams):
     def parameter_names(cls, branches: int | None = None) -> tuple[str, ...]:
         n = _branch_count(branches, cls.default_branches)
         idx = range(1, n + 1)
-        return ("k0", *(f"k{i}" for i in idx), *(f"b{i}" for i in idx), "kappa0",
-                *(f"kappa{i}" for i in idx))  # fmt: skip
+        return (
+            "k0",
+            *(f"k{i}" for i in idx),
+            *(f"b{i}" for i in idx),
+            "kappa0",
+            *(f"kappa{i}" for i in idx),
+        )
 
     @classmethod
     def from_dict(cls, values: Mapping[str, float]) -> Self:
@@ -84,8 +89,10 @@ class NonlinearWiechertN(ModelParams):
         for name, value in values.items():
             m = re.fullmatch(r"(k|b|kappa)([0-9]+)", name)
             if m is None or (m.group(1) == "b" and m.group(2) == "0"):
-                raise ParameterError(name, f"not a parameter of {cls.name!r} "
-                                     "(k0, kappa0, k1..kn, b1..bn, kappa1..kappan)")  # fmt: skip
+                raise ParameterError(
+                    name,
+                    f"not a parameter of {cls.name!r} (k0, kappa0, k1..kn, b1..bn, kappa1..kappan)",
+                )
             found[m.group(1)][int(m.group(2))] = _as_float(name, value)
         for name in ("k0", "kappa0"):
             if 0 not in found[name[:-1]]:
@@ -96,8 +103,13 @@ class NonlinearWiechertN(ModelParams):
                 if i not in part:
                     raise ParameterError(f"{letter}{i}", f"missing for model {cls.name!r}")
         branch = lambda letter: tuple(found[letter][i] for i in range(1, n + 1))  # noqa: E731
-        return cls(k0=found["k"][0], kappa0=found["kappa"][0], k=branch("k"), b=branch("b"),
-                   kappa=branch("kappa"))  # fmt: skip
+        return cls(
+            k0=found["k"][0],
+            kappa0=found["kappa"][0],
+            k=branch("k"),
+            b=branch("b"),
+            kappa=branch("kappa"),
+        )
 
     def replace(self, **changes: float) -> Self:
         return self.from_dict({**self.as_dict(), **changes})
@@ -105,10 +117,12 @@ class NonlinearWiechertN(ModelParams):
     def scaled(self, factor: float) -> Self:
         if not (math.isfinite(factor) and factor > 0):
             raise ParameterError("area", f"scale factor must be finite and > 0, got {factor}")
-        return dataclasses.replace(self, k0=self.k0 * factor,
-                                   k=tuple(v * factor for v in self.k),
-                                   b=tuple(v * factor for v in self.b))  # fmt: skip
+        return dataclasses.replace(
+            self,
+            k0=self.k0 * factor,
+            k=tuple(v * factor for v in self.k),
+            b=tuple(v * factor for v in self.b),
+        )
 
     def network(self) -> Network:
-        return Network.single(k0=self.k0, kappa0=self.kappa0, k=self.k, kappa=self.kappa,
-                              b=self.b)  # fmt: skip
+        return Network.single(k0=self.k0, kappa0=self.kappa0, k=self.k, kappa=self.kappa, b=self.b)

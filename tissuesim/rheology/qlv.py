@@ -87,8 +87,12 @@ class QuasiLinearViscoelastic(ModelParams):
     @classmethod
     def parameter_names(cls, branches: int | None = None) -> tuple[str, ...]:
         n = _branch_count(branches, cls.default_branches)
-        return ("A", "B", *(f"g{i}" for i in range(1, n + 1)),
-                *(f"tau{i}" for i in range(1, n + 1)))  # fmt: skip
+        return (
+            "A",
+            "B",
+            *(f"g{i}" for i in range(1, n + 1)),
+            *(f"tau{i}" for i in range(1, n + 1)),
+        )
 
     @classmethod
     def area_scaled_fields(cls) -> tuple[str, ...]:
@@ -103,8 +107,9 @@ class QuasiLinearViscoelastic(ModelParams):
             if name in ("A", "B"):
                 ab[name] = _as_float(name, value)
             elif m is None:
-                raise ParameterError(name, f"not a parameter of {cls.name!r} "
-                                     "(A, B, g1..gn, tau1..taun)")  # fmt: skip
+                raise ParameterError(
+                    name, f"not a parameter of {cls.name!r} (A, B, g1..gn, tau1..taun)"
+                )
             else:
                 found[m.group(1)][int(m.group(2))] = _as_float(name, value)
         for name in ("A", "B"):
@@ -115,8 +120,12 @@ class QuasiLinearViscoelastic(ModelParams):
             for i in range(1, n + 1):
                 if i not in part:
                     raise ParameterError(f"{letter}{i}", f"missing for model {cls.name!r}")
-        return cls(A=ab["A"], B=ab["B"], g=tuple(found["g"][i] for i in range(1, n + 1)),
-                   tau=tuple(found["tau"][i] for i in range(1, n + 1)))  # fmt: skip
+        return cls(
+            A=ab["A"],
+            B=ab["B"],
+            g=tuple(found["g"][i] for i in range(1, n + 1)),
+            tau=tuple(found["tau"][i] for i in range(1, n + 1)),
+        )
 
     def replace(self, **changes: float) -> Self:
         return self.from_dict({**self.as_dict(), **changes})
@@ -128,9 +137,10 @@ class QuasiLinearViscoelastic(ModelParams):
 
     def network(self) -> Network:
         raise ParameterError(
-            "model", "qlv does not map onto the parallel network: it is fitted and simulated "
-            "as one element (QuasiLinearViscoelastic.simulate_batch), not as a tissue grid"
-        )  # fmt: skip
+            "model",
+            "qlv does not map onto the parallel network: it is fitted and simulated "
+            "as one element (QuasiLinearViscoelastic.simulate_batch), not as a tissue grid",
+        )
 
     @property
     def is_linear(self) -> bool:
@@ -141,15 +151,17 @@ class QuasiLinearViscoelastic(ModelParams):
         return self.A * np.expm1(self.B * np.asarray(x, dtype=float))
 
     @staticmethod
-    def simulate_batch(params: list["QuasiLinearViscoelastic"], t: np.ndarray,
-                       x: np.ndarray) -> np.ndarray:  # fmt: skip
+    def simulate_batch(
+        params: list["QuasiLinearViscoelastic"], t: np.ndarray, x: np.ndarray
+    ) -> np.ndarray:
         """Forces [N] ``(T, P)`` of parameter sets ``params`` (equal numbers of terms) under
         depths ``x`` [m] (``(T,)``, shared, or ``(T, P)``) at times ``t`` [s]; NaN for a
         set whose force overflows."""
         t = np.ascontiguousarray(t, dtype=float)
         x = np.asarray(x, dtype=float)
-        x = np.ascontiguousarray(np.broadcast_to(x[:, None] if x.ndim == 1 else x,
-                                                 (t.size, len(params))))  # fmt: skip
+        x = np.ascontiguousarray(
+            np.broadcast_to(x[:, None] if x.ndim == 1 else x, (t.size, len(params)))
+        )
         col = lambda f: np.array([f(p) for p in params], dtype=float)  # noqa: E731
         g = np.ascontiguousarray(np.array([p.g for p in params], dtype=float).T)
         tau = np.ascontiguousarray(np.array([p.tau for p in params], dtype=float).T)
@@ -158,8 +170,9 @@ class QuasiLinearViscoelastic(ModelParams):
         if not kernel.qlv_run(t, x, *args, out):
             for j in range(len(params)):  # find the overflowing sets
                 one = np.empty((t.size, 1))
-                if not kernel.qlv_run(t, x[:, j : j + 1].copy(), *(a[..., j : j + 1].copy()
-                                      for a in args), one):  # fmt: skip
+                if not kernel.qlv_run(
+                    t, x[:, j : j + 1].copy(), *(a[..., j : j + 1].copy() for a in args), one
+                ):
                     out[:, j] = np.nan
                 else:
                     out[:, j] = one[:, 0]

@@ -40,8 +40,9 @@ def travel_defaults(job) -> tuple[float, float, float]:
     return tuple(d if v is None else v for v, d in zip(own, default, strict=True))
 
 
-def raster_points(cols: int, rows: int, spacing: float,
-                  center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:  # fmt: skip
+def raster_points(
+    cols: int, rows: int, spacing: float, center: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
     """A ``rows`` x ``cols`` raster of points ``spacing`` [m] apart around ``center`` [m]:
     ``(rows * cols, 2)``, row-major (rows along y, x fastest)."""
     if cols < 1 or rows < 1:
@@ -143,9 +144,18 @@ class RasterScan(ScanJob):
     def plan(self, center) -> RasterPlan:
         order = serpentine(self.cols, self.rows)
         speed, settle, retract = travel_defaults(self)
-        return RasterPlan(self.points()[order] + np.asarray(center), self.depth, self.force,
-                          self.rate, self.hold, self.lift, speed, retract, self.max_depth,
-                          settle)  # fmt: skip
+        return RasterPlan(
+            self.points()[order] + np.asarray(center),
+            self.depth,
+            self.force,
+            self.rate,
+            self.hold,
+            self.lift,
+            speed,
+            retract,
+            self.max_depth,
+            settle,
+        )
 
 
 @dataclass(eq=False)
@@ -178,8 +188,9 @@ class RasterRun:
         self.job = job
         self.session = Session(spec, tissue_network(job.tissue, spec.grid))
         sensor = MeasuredForce(job.sensor, np.random.default_rng(job.seed))
-        self.driver = RasterDriver(job.plan(spec.patch_center), self.session.scene,
-                                   self.session.timestep, sensor)  # fmt: skip
+        self.driver = RasterDriver(
+            job.plan(spec.patch_center), self.session.scene, self.session.timestep, sensor
+        )
 
     @property
     def steps(self) -> int:
@@ -188,8 +199,9 @@ class RasterRun:
     def run(self, progress=None, stream=None, frames_every: int = 0) -> ScanResult:
         """See :meth:`Session.run` for the arguments."""
         job = self.job
-        rec = self.session.run(self.driver, frames_every=frames_every, progress=progress,
-                               stream=stream)  # fmt: skip
+        rec = self.session.run(
+            self.driver, frames_every=frames_every, progress=progress, stream=stream
+        )
         order = serpentine(job.cols, job.rows)
         reached = np.empty(order.size, dtype=bool)
         reached[order] = self.driver.reached_max
@@ -215,8 +227,18 @@ def remeasure(result: ScanResult, sensor: ForceSensorModel, seed: int) -> ScanRe
     values = rec.values.copy()
     j = rec.columns.index(next(c for c in rec.columns if c.name == "force_measured_N"))
     values[:, j] = true if sensor.ideal else sensor.measure(true, np.random.default_rng(seed))
-    again = Recording(rec.t, values, rec.columns, rec.frames_t, rec.frames, rec.wall_time_s,
-                      rec.steps, rec.step_seconds, rec.timestep, rec.scene)  # fmt: skip
+    again = Recording(
+        rec.t,
+        values,
+        rec.columns,
+        rec.frames_t,
+        rec.frames,
+        rec.wall_time_s,
+        rec.steps,
+        rec.step_seconds,
+        rec.timestep,
+        rec.scene,
+    )
     order = serpentine(job.cols, job.rows)
     return _result(again, job, order, result.reached_max)
 
@@ -258,8 +280,9 @@ def _result(rec: Recording, job: RasterScan, order: np.ndarray, reached) -> Scan
     S = F / d
     soft = np.flatnonzero(np.isfinite(S) & (S <= np.nanmedian(S)))  # the background
     fp = footprint(job.scene.indenter, job.depth, [ramps[j] for j in soft])
-    m = detection.StiffnessMap(at[:, 0], at[:, 1], S, se / d, d, F, (job.rows, job.cols),
-                               (job.spacing, job.spacing), fp)  # fmt: skip
+    m = detection.StiffnessMap(
+        at[:, 0], at[:, 1], S, se / d, d, F, (job.rows, job.cols), (job.spacing, job.spacing), fp
+    )
     return ScanResult(rec, m, curves, reached, job)
 
 

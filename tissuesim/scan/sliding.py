@@ -98,7 +98,7 @@ class Schedule(Sensor):
     columns = (
         Column("scan_point", "1", "scan/point", "row being slid along"),
         Column("scan_phase", "1", "scan/phase", ScanPhase.legend()),
-    )  # fmt: skip
+    )
 
     def __init__(self, row: np.ndarray, phase: np.ndarray):
         self.row, self.phase = row, phase
@@ -159,8 +159,11 @@ def plan_path(job: SlidingScan, dt: float) -> tuple[np.ndarray, np.ndarray, np.n
     if job.force is not None:
         ramp = np.repeat(here[None], math.ceil(FORCE_RAMP / dt), axis=0)
         go(ramp, job.rows - 1, ScanPhase.FORCE_RAMP)
-    go(_linear(here, here * [1, 1, 0] + [0, 0, job.lift], retract, dt),
-       job.rows - 1, ScanPhase.RETRACT)  # fmt: skip
+    go(
+        _linear(here, here * [1, 1, 0] + [0, 0, job.lift], retract, dt),
+        job.rows - 1,
+        ScanPhase.RETRACT,
+    )
     start = np.array([*job.scene.patch_center, job.scene.clearance])
     p = np.vstack([start[None], *[s for s, _, _ in legs]])
     row = np.concatenate([[0], *[np.full(len(s), r) for s, r, _ in legs]])
@@ -175,8 +178,9 @@ def _runs(mask: np.ndarray) -> list[np.ndarray]:
 
 
 # --------------------------------------------------------------- control
-def reference_area(specific: NonlinearWiechert, indenter: Indenter, force: float,
-                   patch: tuple[float, float]) -> float:  # fmt: skip
+def reference_area(
+    specific: NonlinearWiechert, indenter: Indenter, force: float, patch: tuple[float, float]
+) -> float:
     """The area [m^2] over which the base's element, scaled, carries ``force`` [N] at the
     depth the probe reaches with it: the controller's reference element.
 
@@ -204,8 +208,10 @@ def reference_area(specific: NonlinearWiechert, indenter: Indenter, force: float
         return 2 * math.pi * np.trapezoid(f(u) * (R - d + u), u)
 
     if F(R) < force:
-        raise ParameterError("force", f"a {R * 1e3:g} mm sphere cannot press {force:g} N "
-                             "into this tissue within its radius")  # fmt: skip
+        raise ParameterError(
+            "force",
+            f"a {R * 1e3:g} mm sphere cannot press {force:g} N into this tissue within its radius",
+        )
     d = brentq(lambda x: F(x) - force, 1e-9, R, xtol=1e-12)
     return float(force / f(d)[0])
 
@@ -242,8 +248,11 @@ class SlidingRun:
             return
         base = job.tissue.base if isinstance(job.tissue, TissueMap) else job.tissue
         if not isinstance(base, NonlinearWiechert):
-            raise ParameterError("tissue", "a constant-force scan needs a nonlinear-wiechert "
-                                 "tissue (the chapter 5 controller's model)")  # fmt: skip
+            raise ParameterError(
+                "tissue",
+                "a constant-force scan needs a nonlinear-wiechert "
+                "tissue (the chapter 5 controller's model)",
+            )
         ref = base.scaled(reference_area(base, spec.indenter, job.force, spec.grid.size))
         tp_model, gains = design_controller(ref, job.max_depth)
         on_force = (ScanPhase.HOLD, ScanPhase.SLIDE, ScanPhase.SHIFT)
@@ -253,8 +262,18 @@ class SlidingRun:
             up = np.arange(1, block.size + 1) / block.size
             f_desired[block] = job.force * (up if rising else 1.0 - up)
         engaged = np.isin(phase, (ScanPhase.FORCE_RAMP, *on_force))
-        self.driver = SlidingForceDriver(t, p, engaged, f_desired, ref, tp_model, gains, sensor,
-                                         (schedule,), max_depth=job.max_depth)  # fmt: skip
+        self.driver = SlidingForceDriver(
+            t,
+            p,
+            engaged,
+            f_desired,
+            ref,
+            tp_model,
+            gains,
+            sensor,
+            (schedule,),
+            max_depth=job.max_depth,
+        )
         self.sensors = None
 
     @property
@@ -264,8 +283,13 @@ class SlidingRun:
     def run(self, progress=None, stream=None, frames_every: int = 0) -> ScanResult:
         """See :meth:`Session.run` for the arguments."""
         job = self.job
-        rec = self.session.run(self.driver, sensors=self.sensors, frames_every=frames_every,
-                               progress=progress, stream=stream)  # fmt: skip
+        rec = self.session.run(
+            self.driver,
+            sensors=self.sensors,
+            frames_every=frames_every,
+            progress=progress,
+            stream=stream,
+        )
         return _result(rec, job)
 
 
@@ -293,8 +317,9 @@ def _result(rec, job: SlidingScan) -> ScanResult:
     S = F / d
     start = force[phase == ScanPhase.HOLD][:HOLD_START]
     fp = footprint(job.scene.indenter, job.depth, [(depth[press], force[press], start)])
-    m = detection.StiffnessMap(pts[:, 0], pts[:, 1], S, se / d, d, F, (job.rows, job.cols),
-                               (job.spacing, job.spacing), fp)  # fmt: skip
+    m = detection.StiffnessMap(
+        pts[:, 0], pts[:, 1], S, se / d, d, F, (job.rows, job.cols), (job.spacing, job.spacing), fp
+    )
     limited = np.zeros(n, dtype=bool)  # a force scan that hit its depth limit there
     if job.force is not None:
         limited = np.nan_to_num(d) >= 0.99 * job.max_depth

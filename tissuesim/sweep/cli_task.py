@@ -42,13 +42,27 @@ FOLDER = "{folder}"
 """Placeholder of the run's folder in the output options, filled in by the worker."""
 
 QUANTITIES: dict[str, tuple[str, ...]] = {
-    "area": ("area",), "cell": ("length",), "delay": ("time",), "depth": ("length",),
-    "dt": ("time",), "duration": ("time",), "height": ("length",), "hold": ("time",),
-    "indenter-size": ("length",), "jitter": ("time",), "lateral": ("stiffness",),
-    "max-depth": ("length",), "patch": ("length",), "rate": ("rate",),
-    "spacing": ("length",), "speed": ("rate",), "target": ("length", "force"),
-    "target-force": ("force",), "thickness": ("length",), "watchdog": ("time",),
-}  # fmt: skip
+    "area": ("area",),
+    "cell": ("length",),
+    "delay": ("time",),
+    "depth": ("length",),
+    "dt": ("time",),
+    "duration": ("time",),
+    "height": ("length",),
+    "hold": ("time",),
+    "indenter-size": ("length",),
+    "jitter": ("time",),
+    "lateral": ("stiffness",),
+    "max-depth": ("length",),
+    "patch": ("length",),
+    "rate": ("rate",),
+    "spacing": ("length",),
+    "speed": ("rate",),
+    "target": ("length", "force"),
+    "target-force": ("force",),
+    "thickness": ("length",),
+    "watchdog": ("time",),
+}
 """Text options that are quantities, by name (the same in every command), and the
 dimensions :func:`tissuesim.units.parse_quantity` reads them in: the commands parse these
 only when they run, so the sweep reads every value of a spec with the same parser first,
@@ -59,8 +73,19 @@ QUANTITY_LISTS: dict[str, tuple[str, int]] = {"at": ("length", 2)}
 """Text options that are a fixed number of quantities of one dimension, separated by
 commas (``--at X,Y``: ``2mm,-1mm``)."""
 
-NOT_QUANTITIES = ("bind", "corner", "curve", "file", "fit", "model", "points", "save-tissue",
-                  "tissue", "tissue-map", "trace")  # fmt: skip
+NOT_QUANTITIES = (
+    "bind",
+    "corner",
+    "curve",
+    "file",
+    "fit",
+    "model",
+    "points",
+    "save-tissue",
+    "tissue",
+    "tissue-map",
+    "trace",
+)
 """Text options that are names, files or counts (``points``: ``N`` or ``COLSxROWS``): left
 to the command. ``tests/test_sweep_spec.py`` checks that every text option of every
 sweepable command is in one of these lists."""

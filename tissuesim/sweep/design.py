@@ -159,8 +159,10 @@ class Design:
         """Every option set, in a stable order (grid, then cases, then draws)."""
         rng = np.random.default_rng(self.seed)  # PCG64: the same draws on every machine
         draws = [{n: axis.draw(rng) for n, axis in self.random} for _ in range(self.samples)]
-        grid = [dict(zip([n for n, _ in self.grid], combo, strict=True))
-                for combo in itertools.product(*[v for _, v in self.grid])]  # fmt: skip
+        grid = [
+            dict(zip([n for n, _ in self.grid], combo, strict=True))
+            for combo in itertools.product(*[v for _, v in self.grid])
+        ]
         out = []
         for g in grid:
             for case in self.cases or [{}]:

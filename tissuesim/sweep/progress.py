@@ -37,8 +37,12 @@ class Progress:
         bar = "#" * int(30 * done / max(self.total, 1))
         failed = f", {self.failed} failed" if self.failed else ""
         end = "\n" if left == 0 else ""
-        print(f"\rsweep [{bar:<30}] {done}/{self.total}{failed}{eta}   ", end=end,
-              file=self.stream, flush=True)  # fmt: skip
+        print(
+            f"\rsweep [{bar:<30}] {done}/{self.total}{failed}{eta}   ",
+            end=end,
+            file=self.stream,
+            flush=True,
+        )
 
     def close(self) -> None:
         """End the line if it was left unfinished (a stopped sweep)."""

@@ -19,8 +19,18 @@ from tissuesim.io import Transaction
 from tissuesim.units import parse_quantity, si_unit
 
 MAX_LINES = 8
-DIMENSIONS = ("length", "time", "rate", "force", "area", "angle", "frequency",
-              "stiffness", "damping", "inverse_length")  # fmt: skip
+DIMENSIONS = (
+    "length",
+    "time",
+    "rate",
+    "force",
+    "area",
+    "angle",
+    "frequency",
+    "stiffness",
+    "damping",
+    "inverse_length",
+)
 PANEL = "tissue"
 
 
@@ -50,8 +60,9 @@ def _pyplot():
 def _panels(plt, n: int):
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols + 1, 3 * rows + 0.5),
-                             squeeze=False, constrained_layout=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4 * cols + 1, 3 * rows + 0.5), squeeze=False, constrained_layout=True
+    )
     flat = axes.ravel().tolist()
     for ax in flat[n:]:
         ax.set_visible(False)
@@ -62,12 +73,12 @@ def _key(v) -> str:
     return str(v)
 
 
-def command_report(rows: list[dict], swept: tuple[str, ...], metric: str, folder: Path,
-                   tx: Transaction) -> list[Path]:  # fmt: skip
+def command_report(
+    rows: list[dict], swept: tuple[str, ...], metric: str, folder: Path, tx: Transaction
+) -> list[Path]:
     """One PNG per swept input into ``folder``; returns the files."""
     ok = [r for r in rows if r["status"] == "ok" and r.get(f"out.{metric}") is not None]
-    varied = [s for s in swept
-              if len({_key(r.get(f"in.{s}")) for r in ok}) > 1]  # fmt: skip
+    varied = [s for s in swept if len({_key(r.get(f"in.{s}")) for r in ok}) > 1]
     panel = PANEL if PANEL in varied else None
     plt = _pyplot()
     written = []
@@ -83,8 +94,7 @@ def command_report(rows: list[dict], swept: tuple[str, ...], metric: str, folder
             lines: dict[str, dict[float, list[float]]] = {}
             for r in here:
                 label = ", ".join(f"{o}={r.get(f'in.{o}')}" for o in others)
-                xv = (as_number([r[f"in.{x}"]])[0][0] if numeric
-                      else cats.index(_key(r[f"in.{x}"])))  # fmt: skip
+                xv = as_number([r[f"in.{x}"]])[0][0] if numeric else cats.index(_key(r[f"in.{x}"]))
                 lines.setdefault(label, {}).setdefault(xv, []).append(r[f"out.{metric}"])
             if len(lines) <= MAX_LINES:
                 for label, pts in lines.items():
@@ -97,8 +107,13 @@ def command_report(rows: list[dict], swept: tuple[str, ...], metric: str, folder
                         merged.setdefault(v, []).extend(ys)
                 xs = sorted(merged)
                 ys = [sorted(merged[v]) for v in xs]
-                ax.fill_between(xs, [y[0] for y in ys], [y[-1] for y in ys], alpha=0.3,
-                                label=f"range over {len(lines)} combinations")  # fmt: skip
+                ax.fill_between(
+                    xs,
+                    [y[0] for y in ys],
+                    [y[-1] for y in ys],
+                    alpha=0.3,
+                    label=f"range over {len(lines)} combinations",
+                )
                 ax.plot(xs, [y[len(y) // 2] for y in ys], "o-", label="median")
             if numeric is None:
                 ax.set_xticks(range(len(cats)), cats)
@@ -133,8 +148,11 @@ def population_report(summary: dict, folder: Path, tx: Transaction) -> list[Path
         for ax, p in zip(axes, names, strict=True):
             for i, m in enumerate(materials.values()):
                 for fixed in (True, False):  # hollow: the data left the value undetermined
-                    own = [s["params"][p] for s in m["by_specimen"].values()
-                           if (p not in s["undetermined"]) == fixed]  # fmt: skip
+                    own = [
+                        s["params"][p]
+                        for s in m["by_specimen"].values()
+                        if (p not in s["undetermined"]) == fixed
+                    ]
                     label = "specimen alone" + ("" if fixed else " (undetermined)")
                     ax.plot(
                         [i] * len(own),
@@ -146,8 +164,14 @@ def population_report(summary: dict, folder: Path, tx: Transaction) -> list[Path
                         label=label if i == 0 else None,
                     )
                 if m["pooled"]:
-                    ax.plot([i - 0.25, i + 0.25], [m["pooled"]["params"][p]] * 2, "-",
-                            color="C3", lw=2, label="pooled" if i == 0 else None)  # fmt: skip
+                    ax.plot(
+                        [i - 0.25, i + 0.25],
+                        [m["pooled"]["params"][p]] * 2,
+                        "-",
+                        color="C3",
+                        lw=2,
+                        label="pooled" if i == 0 else None,
+                    )
             ax.set_xticks(range(len(mats)), mats, fontsize=8)
             ax.set_yscale("log")
             cvs = [m["spread"][p]["cv"] for m in materials.values() if m["spread"].get(p)]

@@ -37,9 +37,14 @@ class Summary:
 
 
 def run_sweep(
-    tasks: list[Task], engine, folder: SweepFolder, spec_text: str, metadata: dict,
-    retry_failed: bool = False, progress: Progress | None = None,
-) -> Summary:  # fmt: skip
+    tasks: list[Task],
+    engine,
+    folder: SweepFolder,
+    spec_text: str,
+    metadata: dict,
+    retry_failed: bool = False,
+    progress: Progress | None = None,
+) -> Summary:
     """Run the unfinished ``tasks`` on ``engine`` and write the table of all of them.
 
     Args:
@@ -57,8 +62,9 @@ def run_sweep(
 
 def _run(tasks, engine, folder, metadata, retry_failed, progress, start) -> Summary:
     rows = folder.finished(tasks)
-    todo = [t for t in tasks if t.id not in rows
-            or (retry_failed and rows[t.id]["status"] == "failed")]  # fmt: skip
+    todo = [
+        t for t in tasks if t.id not in rows or (retry_failed and rows[t.id]["status"] == "failed")
+    ]
     skipped = len(tasks) - len(todo)
     progress = progress or Progress(len(tasks), skipped)
     ran = {"n": 0, "failed": 0, "table_at": time.monotonic()}
@@ -84,5 +90,6 @@ def _run(tasks, engine, folder, metadata, retry_failed, progress, start) -> Summ
         progress.close()
         if stop_signal() is None:  # a signal discards outputs; the rows stay for a restart
             folder.write_table(ordered(), metadata, inputs)
-    return Summary(len(tasks), skipped, ran["n"], ran["failed"], ordered(),
-                   time.perf_counter() - start)  # fmt: skip
+    return Summary(
+        len(tasks), skipped, ran["n"], ran["failed"], ordered(), time.perf_counter() - start
+    )

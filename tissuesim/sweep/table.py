@@ -30,8 +30,13 @@ _TIMING = re.compile(r"(wall_time|solve_time|us_per_step|real_time_factor)")
 
 def row(task: Task, outcome: Outcome) -> dict:
     """The table row of a finished run (JSON values)."""
-    out = {"task_id": task.id, "index": task.index, "status": outcome.status,
-           "error": outcome.error, "seed": task.seed}  # fmt: skip
+    out = {
+        "task_id": task.id,
+        "index": task.index,
+        "status": outcome.status,
+        "error": outcome.error,
+        "seed": task.seed,
+    }
     out.update({f"in.{k}": v for k, v in task.inputs.items()})
     out.update({f"out.{k}": v for k, v in sorted(outcome.outputs.items())})
     out.update({"wall_time_s": outcome.wall_time_s, "host": outcome.host})
@@ -45,8 +50,15 @@ def machine_columns(names) -> list[str]:
     return [n for n in names if n in MACHINE or (n.startswith("out.") and _TIMING.search(n))]
 
 
-FIXED = {"task_id": "string", "index": "int64", "status": "string", "error": "string",
-         "seed": "int64", "wall_time_s": "float64", "host": "string"}  # fmt: skip
+FIXED = {
+    "task_id": "string",
+    "index": "int64",
+    "status": "string",
+    "error": "string",
+    "seed": "int64",
+    "wall_time_s": "float64",
+    "host": "string",
+}
 """Types of the columns every table has, whatever the runs did (``version.*``: string)."""
 
 
@@ -89,9 +101,11 @@ def build(rows: list[dict], inputs: list[dict] | None = None):
     import pyarrow as pa
 
     rows = sorted(rows, key=lambda r: r["index"])
-    inputs = inputs if inputs is not None else [
-        {k[3:]: v for k, v in r.items() if k.startswith("in.")} for r in rows
-    ]  # fmt: skip
+    inputs = (
+        inputs
+        if inputs is not None
+        else [{k[3:]: v for k, v in r.items() if k.startswith("in.")} for r in rows]
+    )
     types = dict(FIXED)
     names = list(HEAD)
     for name in dict.fromkeys(k for i in inputs for k in i):

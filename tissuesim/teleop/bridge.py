@@ -162,8 +162,15 @@ class BridgeLimits:
             raise ParameterError("port", f"must be 0..65535, got {self.port}")
         if not (math.isfinite(self.watchdog) and 0.002 <= self.watchdog <= 10.0):
             raise ParameterError("watchdog", f"must be 2 ms .. 10 s, got {self.watchdog} s")
-        values = (self.tip_speed, *self.joint_speed, self.force, self.torque, self.force_rate,
-                  *self.box, self.master_speed)  # fmt: skip
+        values = (
+            self.tip_speed,
+            *self.joint_speed,
+            self.force,
+            self.torque,
+            self.force_rate,
+            *self.box,
+            self.master_speed,
+        )
         if not all(math.isfinite(v) and v > 0 for v in values) or len(self.joint_speed) != 6:
             raise ParameterError("limits", "bridge limits must be finite and > 0 (6 joint speeds)")
         for name in ("read_limit", "drop_limit", "receive_buffer"):
@@ -182,8 +189,12 @@ class Bridge:
             :func:`tissuesim.teleop.streamer.wire_format` makes either by name).
     """
 
-    def __init__(self, limits: BridgeLimits = BridgeLimits(),
-                 clock: Callable[[], float] = time.monotonic, wire=None):  # fmt: skip
+    def __init__(
+        self,
+        limits: BridgeLimits = BridgeLimits(),
+        clock: Callable[[], float] = time.monotonic,
+        wire=None,
+    ):
         self.limits, self.clock = limits, clock
         self.wire = BinaryFormat() if wire is None else wire
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -333,8 +344,9 @@ class Bridge:
         return "waiting" if self.last_valid is None else "following"
 
     # ----------------------------------------------------------------- output
-    def send(self, t: float, tip, force, joints, master_force=(0.0, 0.0, 0.0),
-             to=None, psm=None) -> None:  # fmt: skip
+    def send(
+        self, t: float, tip, force, joints, master_force=(0.0, 0.0, 0.0), to=None, psm=None
+    ) -> None:
         """One tick's state to the peer (or ``to``), halted or not, in the wire format (one
         datagram or several; ``psm``: the CRTK PSM, for a format that says more than the
         binary state packet); never raises."""
@@ -343,8 +355,18 @@ class Bridge:
         if dest is None:
             return
         self.seq += 1
-        state = State(self.state, self.seq, self.ack, t, tuple(tip), tuple(force),
-                      tuple(joints), tuple(master_force), self.rejected, flags)  # fmt: skip
+        state = State(
+            self.state,
+            self.seq,
+            self.ack,
+            t,
+            tuple(tip),
+            tuple(force),
+            tuple(joints),
+            tuple(master_force),
+            self.rejected,
+            flags,
+        )
         try:
             for datagram in self.wire.encode(state, psm):
                 self.sock.sendto(datagram, dest)
@@ -447,8 +469,11 @@ class PSMBridge:
         self.bridge, self.limits = bridge, bridge.limits
         lim = self.limits
         hx, hy, below, above = lim.box
-        self.guard = Guard(SlaveLimits(depth=below, above=above, lateral=min(hx, hy),
-                                       force=lim.force, speed=lim.tip_speed))  # fmt: skip
+        self.guard = Guard(
+            SlaveLimits(
+                depth=below, above=above, lateral=min(hx, hy), force=lim.force, speed=lim.tip_speed
+            )
+        )
         self.psm = None
         self.mode = "hold"
         self.halts: list[float] = []  # simulation times of watchdog halts [s]
@@ -624,8 +649,13 @@ class UDPMaster:
 
     def in_range(self, cmd: Command) -> bool:
         v, t = cmd.values, self.device.travel  # plain floats: this runs for every datagram
-        return (cmd.kind == "master" and abs(v[0]) <= t and abs(v[1]) <= t and abs(v[2]) <= t
-                and not (v[3] or v[4] or v[5]))  # fmt: skip
+        return (
+            cmd.kind == "master"
+            and abs(v[0]) <= t
+            and abs(v[1]) <= t
+            and abs(v[2]) <= t
+            and not (v[3] or v[4] or v[5])
+        )
 
     def step(self, push: float, fx: float = 0.0, fy: float = 0.0) -> None:
         self.k += 1
@@ -656,8 +686,7 @@ class UDPMaster:
         self.travel, self.x, self.y = -pos[2], pos[0], pos[1]
         self.rate = (self.travel - old) / self.dt
         depth, force = self.loop.slave if self.loop is not None else (0.0, 0.0)
-        b.send(self.k * self.dt, (0.0, 0.0, -depth), (0.0, 0.0, force), (0.0,) * 6,
-               (fx, fy, push))  # fmt: skip
+        b.send(self.k * self.dt, (0.0, 0.0, -depth), (0.0, 0.0, force), (0.0,) * 6, (fx, fy, push))
         self.pacer.wait(self.k)
 
 

@@ -92,9 +92,12 @@ class Channel:
         return len(self._queue)
 
 
-def channel_pair(forward: ChannelSpec, backward: ChannelSpec, dt: float,
-                 seed: int = 0) -> tuple[Channel, Channel]:  # fmt: skip
+def channel_pair(
+    forward: ChannelSpec, backward: ChannelSpec, dt: float, seed: int = 0
+) -> tuple[Channel, Channel]:
     """The two directions, with independent random streams from one ``seed``."""
     a, b = np.random.SeedSequence(seed).spawn(2)
-    return (Channel(forward, dt, np.random.default_rng(a)),
-            Channel(backward, dt, np.random.default_rng(b)))  # fmt: skip
+    return (
+        Channel(forward, dt, np.random.default_rng(a)),
+        Channel(backward, dt, np.random.default_rng(b)),
+    )

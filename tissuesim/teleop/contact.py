@@ -43,8 +43,19 @@ class ContactElement:
         undeformed surface); the force on the tool [N] (>= 0)."""
         e = self.elements
         self._surface[0] = tool_depth
-        code = kernel.contact_advance(self._surface, h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb,
-                                      self._touch, self._totals, self._scratch)  # fmt: skip
+        code = kernel.contact_advance(
+            self._surface,
+            h,
+            e.pe,
+            e.pb,
+            e.pid,
+            e.gated,
+            e.se,
+            e.sb,
+            self._touch,
+            self._totals,
+            self._scratch,
+        )
         if code == 1:
             raise ModelValidityError(overflow_message(e.x0))
         if code == 2:

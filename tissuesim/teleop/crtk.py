@@ -79,8 +79,12 @@ class PSM:
     # ------------------------------------------------------------------ queries
     def measured_js(self) -> JointState:
         d = self.data
-        return JointState(self.names, d.qpos[self.servo.qadr].copy(), d.qvel[self._dof].copy(),
-                          d.actuator_force[self.servo.act].copy())  # fmt: skip
+        return JointState(
+            self.names,
+            d.qpos[self.servo.qadr].copy(),
+            d.qvel[self._dof].copy(),
+            d.actuator_force[self.servo.act].copy(),
+        )
 
     def setpoint_js(self) -> JointState:
         effort = np.zeros(self.arm.nq) if self.effort is None else self.effort.copy()
@@ -136,15 +140,17 @@ class PSM:
         if w.shape != (6,) or not np.all(np.isfinite(w)):
             raise KinematicsError(f"servo_cf needs 6 finite values, got {w}")
         q = self.data.qpos[self.servo.qadr]
-        self.effort = self.arm.jacobian(self.arm.check(np.clip(q, self.arm.lower,
-                                                               self.arm.upper))).T @ w  # fmt: skip
+        self.effort = (
+            self.arm.jacobian(self.arm.check(np.clip(q, self.arm.lower, self.arm.upper))).T @ w
+        )
 
     def hold(self) -> None:
         """Stay at the current set-point, at rest."""
         self.v_setpoint = np.zeros(self.arm.nq)
         if self.effort is not None:
-            self.q_setpoint = np.clip(self.data.qpos[self.servo.qadr], self.arm.lower,
-                                      self.arm.upper)  # fmt: skip
+            self.q_setpoint = np.clip(
+                self.data.qpos[self.servo.qadr], self.arm.lower, self.arm.upper
+            )
             self.effort = None
 
     # -------------------------------------------------------------------- apply

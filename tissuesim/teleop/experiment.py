@@ -82,8 +82,9 @@ class Setup:
     def with_delay(self, delay: float) -> "Setup":
         """The same with a one-way delay [s] in both directions (jitter and loss kept)."""
         back = self.back or self.channel
-        return replace(self, channel=replace(self.channel, delay=delay),
-                       back=replace(back, delay=delay))  # fmt: skip
+        return replace(
+            self, channel=replace(self.channel, delay=delay), back=replace(back, delay=delay)
+        )
 
     @property
     def palpation(self) -> Intent:
@@ -96,8 +97,11 @@ class Setup:
 
     @property
     def steps(self) -> int:
-        seconds = self.duration if self.duration is not None else (
-            self.palpation.duration_bound(self.device.travel))  # fmt: skip
+        seconds = (
+            self.duration
+            if self.duration is not None
+            else (self.palpation.duration_bound(self.device.travel))
+        )
         return max(1, int(round(seconds / self.dt)))
 
     def loop(self, master=None, timing: bool = False) -> Teleoperation:
@@ -109,12 +113,23 @@ class Setup:
         if self.architecture == "model":
             arch_options = {"renderer": self.renderer, "update": self.update}
         arch = make(self.architecture, self.model or self.tissue, **arch_options)
-        forward, backward = channel_pair(self.channel, self.back or self.channel, self.dt,
-                                         self.seed)  # fmt: skip
+        forward, backward = channel_pair(
+            self.channel, self.back or self.channel, self.dt, self.seed
+        )
         start = (-self.clearance, 0.0, 0.0)
-        return Teleoperation(arch, master, self.device, self.scaling, forward, backward,
-                             self.dt, self.steps, start=start, timing=timing,
-                             limits=self.limits)  # fmt: skip
+        return Teleoperation(
+            arch,
+            master,
+            self.device,
+            self.scaling,
+            forward,
+            backward,
+            self.dt,
+            self.steps,
+            start=start,
+            timing=timing,
+            limits=self.limits,
+        )
 
     def run(self) -> tuple[Teleoperation, Trace]:
         """Run on the lumped slave (the PSM's shaft axis on one element)."""
@@ -131,13 +146,21 @@ def scene_spec(setup: Setup, nodes: int = 16, lateral: float = 0.0):
     from tissuesim.tissue import GridSpec
 
     grid = GridSpec(nodes, nodes, PATCH / nodes, lateral=lateral)
-    spec = SceneSpec(arm="psm", indenter=Indenter("flat", 0.03), grid=grid,
-                     clearance=setup.clearance)  # fmt: skip
+    spec = SceneSpec(
+        arm="psm", indenter=Indenter("flat", 0.03), grid=grid, clearance=setup.clearance
+    )
     return spec, setup.tissue.scaled(1.0 / (PATCH * PATCH))
 
 
-def run_scene(setup: Setup, nodes: int = 16, master=None, timing: bool = False, stream=None,
-              progress=None, frames_every: int = 0):  # fmt: skip
+def run_scene(
+    setup: Setup,
+    nodes: int = 16,
+    master=None,
+    timing: bool = False,
+    stream=None,
+    progress=None,
+    frames_every: int = 0,
+):
     """Run on the MuJoCo PSM and distributed tissue; returns ``(loop, recording)`` (the
     recording holds the session's read-outs and the loop's trace columns; the node depths
     every ``frames_every`` samples, 0: none)."""

@@ -84,8 +84,12 @@ class Trace:
         """[J] absorbed by the teleoperator at every tick (slave scale; negative: it
         generated energy)."""
         s = self.series
-        return (s["master_energy_in_J"] - s["master_energy_out_J"] + s["slave_energy_in_J"]
-                - s["slave_energy_out_J"])  # fmt: skip
+        return (
+            s["master_energy_in_J"]
+            - s["master_energy_out_J"]
+            + s["slave_energy_in_J"]
+            - s["slave_energy_out_J"]
+        )
 
     def table(self, upto: int | None = None) -> dict[str, np.ndarray]:
         """Columns by name, ``time_s`` first (the CSV), up to sample ``upto``."""
@@ -111,19 +115,31 @@ class Teleoperation:
             box).
     """
 
-    def __init__(self, architecture: Architecture, master, device: DeviceSpec, scaling: Scaling,
-                 forward: Channel, backward: Channel, dt: float, steps: int,
-                 start: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 timing: bool = False, limits: SlaveLimits | None = None):  # fmt: skip
+    def __init__(
+        self,
+        architecture: Architecture,
+        master,
+        device: DeviceSpec,
+        scaling: Scaling,
+        forward: Channel,
+        backward: Channel,
+        dt: float,
+        steps: int,
+        start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        timing: bool = False,
+        limits: SlaveLimits | None = None,
+    ):
         self.arch, self.master, self.scaling = architecture, master, scaling
         self.guard = Guard(limits if limits is not None else SlaveLimits())
         self.device = Device(device)
         self.forward, self.backward = forward, backward
         self.dt, self.steps, self.timing = dt, steps, timing
         self.clutch = Clutch(scaling, start)
-        self.trace = Trace(dt * np.arange(steps + 1),
-                           {c.name: np.zeros(steps + 1) for c in TRACE},
-                           np.full(steps + 1, np.nan))  # fmt: skip
+        self.trace = Trace(
+            dt * np.arange(steps + 1),
+            {c.name: np.zeros(steps + 1) for c in TRACE},
+            np.full(steps + 1, np.nan),
+        )
         self._cols = [self.trace.series[c.name] for c in TRACE]
         self._depth = start[0]
         self._sideways = (start[1], start[2])
@@ -188,8 +204,9 @@ class Teleoperation:
         s = self.trace.series
         if k < self.steps:
             tr = self.trace
-            self.trace = Trace(tr.t[: k + 1], {n: a[: k + 1] for n, a in s.items()},
-                               tr.latency_s[: k + 1])  # fmt: skip
+            self.trace = Trace(
+                tr.t[: k + 1], {n: a[: k + 1] for n, a in s.items()}, tr.latency_s[: k + 1]
+            )
 
     def _record(self, k: int, target: float, request: float, push: float, rate: float) -> None:
         m, a = self.master, self.arch

@@ -97,8 +97,15 @@ class State(NamedTuple):
 
 def encode_command(kind: str, seq: int, values=(0.0,) * 6) -> bytes:
     """A command packet (``kind`` a name of :data:`KINDS`, six ``values``)."""
-    body = _COMMAND.pack(COMMAND_MAGIC, VERSION, KIND_CODES[kind], 0, seq & 0xFFFFFFFF, 0,
-                         *[float(v) for v in values])  # fmt: skip
+    body = _COMMAND.pack(
+        COMMAND_MAGIC,
+        VERSION,
+        KIND_CODES[kind],
+        0,
+        seq & 0xFFFFFFFF,
+        0,
+        *[float(v) for v in values],
+    )
     return body + _CRC.pack(zlib.crc32(body))
 
 
@@ -120,10 +127,20 @@ def decode_command(data: bytes) -> Command | str:
 
 
 def encode_state(state: State) -> bytes:
-    body = _STATE.pack(STATE_MAGIC, VERSION, STATES[state.state], state.flags & 0xFFFF,
-                       state.seq & 0xFFFFFFFF,
-                       state.ack & 0xFFFFFFFF, state.time, *state.tip, *state.force,
-                       *state.joints, *state.master_force, state.rejected & 0xFFFFFFFF)  # fmt: skip
+    body = _STATE.pack(
+        STATE_MAGIC,
+        VERSION,
+        STATES[state.state],
+        state.flags & 0xFFFF,
+        state.seq & 0xFFFFFFFF,
+        state.ack & 0xFFFFFFFF,
+        state.time,
+        *state.tip,
+        *state.force,
+        *state.joints,
+        *state.master_force,
+        state.rejected & 0xFFFFFFFF,
+    )
     return body + _CRC.pack(zlib.crc32(body))
 
 
@@ -140,8 +157,18 @@ def decode_state(data: bytes) -> State | None:
     names = {code: name for name, code in STATES.items()}
     if f[2] not in names:
         return None
-    return State(names[f[2]], f[4], f[5], f[6], tuple(f[7:10]), tuple(f[10:13]),
-                 tuple(f[13:19]), tuple(f[19:22]), f[22], f[3])  # fmt: skip
+    return State(
+        names[f[2]],
+        f[4],
+        f[5],
+        f[6],
+        tuple(f[7:10]),
+        tuple(f[10:13]),
+        tuple(f[13:19]),
+        tuple(f[19:22]),
+        f[22],
+        f[3],
+    )
 
 
 class BinaryFormat:

@@ -44,8 +44,7 @@ class PolytopicModel:
     interface as :class:`~tissuesim.teleop.contact.ContactElement` (``step``, ``force``,
     ``scale``)."""
 
-    def __init__(self, model: NonlinearWiechert, dt: float = qlpv.TS,
-                 depth: float = DOMAIN_DEPTH):  # fmt: skip
+    def __init__(self, model: NonlinearWiechert, dt: float = qlpv.TS, depth: float = DOMAIN_DEPTH):
         if not isinstance(model, NonlinearWiechert):
             from tissuesim.errors import ParameterError
 

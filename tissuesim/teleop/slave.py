@@ -24,10 +24,12 @@ SENSOR_RESOLUTION = 0.0025
 6.3.1)."""
 
 SHAFT_MASS = (
-    sum(psm.INERTIA[link].mass for link in ("insertion_link", "tool_link", "wrist_pitch_link",
-                                            "wrist_yaw_link"))
+    sum(
+        psm.INERTIA[link].mass
+        for link in ("insertion_link", "tool_link", "wrist_pitch_link", "wrist_yaw_link")
+    )
     + psm.SERVO["insertion"].armature
-)  # fmt: skip
+)
 """[kg] mass moved by the insertion joint: the links beyond it and its armature (the MuJoCo
 model's values, tissuesim.arm.psm; the indenter's 12 g are left out)."""
 
@@ -72,8 +74,12 @@ class LumpedSlave:
         kp, kv = self.kp, self.kv
         kt = self.element.tangent
         # PD on the set-point, integral, and the load feed-forward of the measured force
-        drive = (kp * (self._cmd - self.depth) + kv * self._cmd_rate
-                 + kp * INTEGRAL_RATE * self._integral + self.force)  # fmt: skip
+        drive = (
+            kp * (self._cmd - self.depth)
+            + kv * self._cmd_rate
+            + kp * INTEGRAL_RATE * self._integral
+            + self.force
+        )
         v = (m * self.rate + h * (drive - self.element.force)) / (m + h * kv + h * h * (kp + kt))
         self.depth += h * v
         self.rate = v

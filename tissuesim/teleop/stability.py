@@ -223,8 +223,9 @@ class Margin:
         return asdict(self)
 
 
-def margin(setup: Setup, criterion: str = "stable", upto: float = 0.5,
-           resolution: float = 0.001) -> Margin:  # fmt: skip
+def margin(
+    setup: Setup, criterion: str = "stable", upto: float = 0.5, resolution: float = 0.001
+) -> Margin:
     """The first delay (to ``resolution`` [s]) at which ``criterion`` (``stable`` or
     ``passive``) fails, by a scan of :data:`SWEEP_DELAYS` up to ``upto`` [s] and a
     bisection between the last fine and the first failing point of the scan."""

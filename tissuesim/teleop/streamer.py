@@ -118,8 +118,12 @@ def _hold(payload) -> tuple[float, ...]:
     return ZEROS
 
 
-PSM_COMMANDS = {"servo_jp": ("servo_jp", _servo_jp), "servo_cp": ("servo_cp", _servo_cp),
-                "servo_cf": ("servo_cf", _servo_cf), "hold": ("hold", _hold)}  # fmt: skip
+PSM_COMMANDS = {
+    "servo_jp": ("servo_jp", _servo_jp),
+    "servo_cp": ("servo_cp", _servo_cp),
+    "servo_cf": ("servo_cf", _servo_cf),
+    "hold": ("hold", _hold),
+}
 """What the PSM service takes: the key, the bridge's command kind, its payload's reader."""
 
 MASTER_COMMANDS = {"servo_cp": ("master", _servo_cp)}
@@ -142,8 +146,10 @@ _TRUE = {True: "true", False: "false"}
 def _joints(name: str, names: str, js, t: str) -> bytes:
     """A joint state (measured_js, setpoint_js); ``names`` and ``t`` already JSON."""
     (q, a), (v, b), (e, c) = _array(js.position), _array(js.velocity), _array(js.effort)
-    return (f'{{"{name}":{{"Name":{names},"Position":{q},"Velocity":{v},"Effort":{e},'
-            f'"Timestamp":{t},"Valid":{_TRUE[a and b and c]}}}}}').encode()  # fmt: skip
+    return (
+        f'{{"{name}":{{"Name":{names},"Position":{q},"Velocity":{v},"Effort":{e},'
+        f'"Timestamp":{t},"Valid":{_TRUE[a and b and c]}}}}}'
+    ).encode()
 
 
 def _pose(R, p, frame: str, t: str) -> bytes:
@@ -152,24 +158,30 @@ def _pose(R, p, frame: str, t: str) -> bytes:
     (tr, ok) = _array(p)
     ok = ok and all(r[1] for r in rows)
     rot = "[" + ",".join(r[0] for r in rows) + "]"
-    return (f'{{"measured_cp":{{"Position":{{"Rotation":{rot},"Translation":{tr}}},'
-            f'"ReferenceFrame":"{frame}","MovingFrame":"{CONTACT}","Timestamp":{t},'
-            f'"Valid":{_TRUE[ok]}}}}}').encode()  # fmt: skip
+    return (
+        f'{{"measured_cp":{{"Position":{{"Rotation":{rot},"Translation":{tr}}},'
+        f'"ReferenceFrame":"{frame}","MovingFrame":"{CONTACT}","Timestamp":{t},'
+        f'"Valid":{_TRUE[ok]}}}}}'
+    ).encode()
 
 
 def _wrench(name: str, w, frame: str, moving: str, t: str) -> bytes:
     """A wrench [N, N m] (measured_cf, body/servo_cf) in ``frame``'s axes."""
     force, ok = _array(w)
     moving = f'"MovingFrame":"{moving}",' if moving else ""
-    return (f'{{"{name}":{{"Force":{force},"ReferenceFrame":"{frame}",{moving}'
-            f'"Timestamp":{t},"Valid":{_TRUE[ok]}}}}}').encode()  # fmt: skip
+    return (
+        f'{{"{name}":{{"Force":{force},"ReferenceFrame":"{frame}",{moving}'
+        f'"Timestamp":{t},"Valid":{_TRUE[ok]}}}}}'
+    ).encode()
 
 
 def _operating_state(state: State, t: str) -> bytes:
     s = state
-    extra = (f'{{"State":"{s.state}","Seq":{s.seq},"Ack":{s.ack},"Rejected":{s.rejected},'
-             f'"Limited":{_TRUE[bool(s.flags & FLAG_LIMITED)]},'
-             f'"Dropped":{_TRUE[bool(s.flags & FLAG_DROPPED)]}}}')  # fmt: skip
+    extra = (
+        f'{{"State":"{s.state}","Seq":{s.seq},"Ack":{s.ack},"Rejected":{s.rejected},'
+        f'"Limited":{_TRUE[bool(s.flags & FLAG_LIMITED)]},'
+        f'"Dropped":{_TRUE[bool(s.flags & FLAG_DROPPED)]}}}'
+    )
     head = f'{{"operating_state":{{"State":"{OPERATING_STATES[s.state]}","IsHomed":true,'
     return (head + f'"IsBusy":false,"Timestamp":{t},"Valid":true,"tissuesim":{extra}}}}}').encode()
 

@@ -91,8 +91,9 @@ class Observer:
 
     @property
     def weber(self) -> np.ndarray:
-        return np.array([self.stiffness_weber if c == "stiffness" else self.force_weber
-                         for c in self.cues])  # fmt: skip
+        return np.array(
+            [self.stiffness_weber if c == "stiffness" else self.force_weber for c in self.cues]
+        )
 
     def choose(self, real: np.ndarray, models: np.ndarray, rng: np.random.Generator) -> int:
         """The model (row of ``models``, cues in columns) this observer takes for the
@@ -120,21 +121,38 @@ class Phase:
 PHASES = {
     "phase1": Phase(
         "phase1",
-        {"A": "phase1-A-silicone-0oil", "B": "phase1-B-silicone-15oil",
-         "C": "phase1-C-silicone-30oil", "D": "phase1-D-chicken-breast"},
-        THESIS_FORCE_SCALES["phase1"], 10, "D", {"D": 0.9, "E": 0.1},
+        {
+            "A": "phase1-A-silicone-0oil",
+            "B": "phase1-B-silicone-15oil",
+            "C": "phase1-C-silicone-30oil",
+            "D": "phase1-D-chicken-breast",
+        },
+        THESIS_FORCE_SCALES["phase1"],
+        10,
+        "D",
+        {"D": 0.9, "E": 0.1},
         "thesis section 6.4.1: 20 trials, 95 % matched; one participant took D for E, so "
         "D was matched in 9 of 10 (E, unusable here, is left out)",
     ),
     "phase2": Phase(
         "phase2",
-        {"2": "phase2-2", "3": "phase2-3", "5": "phase2-5", "8": "phase2-8", "10": "phase2-10",
-         "12": "phase2-12", "15": "phase2-15-chicken-breast"},
-        THESIS_FORCE_SCALES["phase2"], 23, "15", {"15": 7 / 23, "8": 5 / 23, "10": 9 / 23},
+        {
+            "2": "phase2-2",
+            "3": "phase2-3",
+            "5": "phase2-5",
+            "8": "phase2-8",
+            "10": "phase2-10",
+            "12": "phase2-12",
+            "15": "phase2-15-chicken-breast",
+        },
+        THESIS_FORCE_SCALES["phase2"],
+        23,
+        "15",
+        {"15": 7 / 23, "8": 5 / 23, "10": 9 / 23},
         "thesis section 6.4.2: 7 of 23 chose the chicken breast's own model, 5 sample 8, "
         "9 sample 10 (2 others, not given in the project's copy)",
     ),
-}  # fmt: skip
+}
 
 
 @dataclass(frozen=True)
@@ -194,8 +212,9 @@ def cues(trace: Trace) -> dict[str, float]:
     return {"peak": float(force.max()), "held": held, "stiffness": stiffness}
 
 
-def palpate(entry: str, config: StudyConfig, depth_scale: float, force_scale: float,
-            real: bool) -> dict[str, float]:  # fmt: skip
+def palpate(
+    entry: str, config: StudyConfig, depth_scale: float, force_scale: float, real: bool
+) -> dict[str, float]:
     """The cues of palpating library ``entry``: through the PSM (``real``) or as a model.
     Palpations are deterministic, so they are computed once per distinct setting (a sweep
     re-uses the models' while only the real path changes)."""
@@ -207,8 +226,15 @@ def palpate(entry: str, config: StudyConfig, depth_scale: float, force_scale: fl
 
 
 @cache
-def _palpate(entry: str, depth_scale: float, force_scale: float, hold: float, delay: float,
-             mismatch: float, path: str) -> tuple:  # fmt: skip
+def _palpate(
+    entry: str,
+    depth_scale: float,
+    force_scale: float,
+    hold: float,
+    delay: float,
+    mismatch: float,
+    path: str,
+) -> tuple:
     params = library.get(entry).model_params()
     scaling = Scaling(depth_scale, force_scale)
     intent = replace(Setup(params, scaling=scaling).palpation, hold=hold)
@@ -272,9 +298,11 @@ class PhaseResult:
             "delay_s": self.config.delay,
             "hold_s": self.config.hold,
             "mismatch": self.config.mismatch,
-            "observer": {"cues": list(self.config.observer.cues),
-                         "force_weber": self.config.observer.force_weber,
-                         "stiffness_weber": self.config.observer.stiffness_weber},
+            "observer": {
+                "cues": list(self.config.observer.cues),
+                "force_weber": self.config.observer.force_weber,
+                "stiffness_weber": self.config.observer.stiffness_weber,
+            },
             "simulated_participants": self.config.participants,
             "confusion_counts": self.confusion.tolist(),
             "confusion_shares": self.shares.round(4).tolist(),
@@ -286,7 +314,7 @@ class PhaseResult:
             "standard_error_at_thesis_n": math.sqrt(rate * (1 - rate) / n),
             "thesis_source": p.source,
             "cues_master_units": self.cues,
-        }  # fmt: skip
+        }
 
 
 def run_phase(name: str, config: StudyConfig = StudyConfig()) -> PhaseResult:

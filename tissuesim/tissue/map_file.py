@@ -14,10 +14,22 @@ MAPS_FOLDER = "maps"
 """Folder of the example maps shipped in ``tissuesim/data``."""
 
 _SHAPES = {"disc": Disc, "ellipse": Ellipse, "polygon": Polygon, "image": Image}
-_COMMON = {"shape", "name", "source", "tissue", "stiffness_scale", "transition", "depth",
-           "thickness"}  # fmt: skip
-_OWN = {"disc": {"center", "radius"}, "ellipse": {"center", "semi_axes", "angle"},
-        "polygon": {"vertices"}, "image": {"file", "extent"}}  # fmt: skip
+_COMMON = {
+    "shape",
+    "name",
+    "source",
+    "tissue",
+    "stiffness_scale",
+    "transition",
+    "depth",
+    "thickness",
+}
+_OWN = {
+    "disc": {"center", "radius"},
+    "ellipse": {"center", "semi_axes", "angle"},
+    "polygon": {"vertices"},
+    "image": {"file", "extent"},
+}
 
 
 def example_maps() -> dict[str, Path]:
@@ -75,8 +87,9 @@ def parse(raw: dict, folder: Path, tissue=None, source: str = "") -> TissueMap:
     if unknown:
         raise TissueMapError(f"unknown key {unknown[0]!r} (known: base, region)")
     if not isinstance(raw.get("base"), str):
-        raise TissueMapError("'base' must name a library tissue (e.g. 'beef-liver-nonlinear-"
-                             "specific')")  # fmt: skip
+        raise TissueMapError(
+            "'base' must name a library tissue (e.g. 'beef-liver-nonlinear-specific')"
+        )
     regions = raw.get("region", [])
     if not isinstance(regions, list):
         raise TissueMapError("'region' must be an array of tables ([[region]])")
@@ -115,8 +128,12 @@ def _region(raw, j: int, folder: Path, tissue) -> Region:
             raise TissueMapError(f"{where}: {key} must be [x, y] with units, e.g. ['2mm', '0mm']")
         return tuple(_quantity(v, "length", f"{where}: {key}") for v in value)
 
-    kw = {"name": str(raw.get("name", "")), "source": str(raw.get("source", "")),
-          "transition": length("transition", 0.0), "depth": length("depth", 0.0)}  # fmt: skip
+    kw = {
+        "name": str(raw.get("name", "")),
+        "source": str(raw.get("source", "")),
+        "transition": length("transition", 0.0),
+        "depth": length("depth", 0.0),
+    }
     if "thickness" in raw:
         kw["thickness"] = length("thickness")
     if "tissue" in raw:

@@ -71,8 +71,9 @@ class TissueMap:
         grid's network exactly (bit for bit) wherever no region reaches."""
         return self.network_at(grid.node_xy(), grid.size, grid.thickness, grid.cell_area)
 
-    def network_at(self, xy: np.ndarray, patch: tuple[float, float], column: float,
-                   area: float) -> Network:  # fmt: skip
+    def network_at(
+        self, xy: np.ndarray, patch: tuple[float, float], column: float, area: float
+    ) -> Network:
         """Elements at points ``xy`` [m] ``(n, 2)`` (relative to the patch centre) of a
         patch ``patch`` [m] over a tissue ``column`` [m] deep, each for a surface ``area``
         [m^2]: the base's exactly wherever no region reaches."""
@@ -88,8 +89,11 @@ class TissueMap:
         for region, w in zip(self.regions, W[:, touched], strict=True):
             if not np.any(w > 0):
                 continue
-            buried = mixing.series(base1, mixing.arrays(self.region_element(region).network()),
-                             region.healthy_fraction(column))  # fmt: skip
+            buried = mixing.series(
+                base1,
+                mixing.arrays(self.region_element(region).network()),
+                region.healthy_fraction(column),
+            )
             current = mixing.parallel(current, mixing.tile(buried, m), w)
         scaled = mixing.arrays(Network(**current).scaled(area))
         if not all(np.all(np.isfinite(a)) and np.all(a >= 0) for a in scaled.values()):
@@ -99,8 +103,9 @@ class TissueMap:
             arrays[name][..., touched] = value
         return Network(**arrays)
 
-    def stiffness_ratio(self, xy: np.ndarray, patch: tuple[float, float],
-                        column: float) -> np.ndarray:  # fmt: skip
+    def stiffness_ratio(
+        self, xy: np.ndarray, patch: tuple[float, float], column: float
+    ) -> np.ndarray:
         """Small-deformation instantaneous stiffness (``k0 + sum k_j``) at points ``xy``
         [m] over the base's, ``(n,)``: the ground-truth contrast field."""
         net = self.network_at(xy, patch, column, 1.0)
@@ -129,9 +134,14 @@ class TissueMap:
         """JSON-ready summary (SI)."""
         regions = []
         for r in self.regions:
-            d = {"shape": type(r).__name__.lower(), "name": r.name, "source": r.source,
-                 "transition_m": r.transition, "depth_m": r.depth,
-                 "thickness_m": r.thickness}  # fmt: skip
+            d = {
+                "shape": type(r).__name__.lower(),
+                "name": r.name,
+                "source": r.source,
+                "transition_m": r.transition,
+                "depth_m": r.depth,
+                "thickness_m": r.thickness,
+            }
             if r.stiffness_scale is not None:
                 d["stiffness_scale"] = r.stiffness_scale
             else:

@@ -44,8 +44,10 @@ def laplacian(z: np.ndarray, fixed_edges: bool) -> np.ndarray:
     otherwise the edges are free (no neighbour beyond).
     """
     out = np.zeros_like(z)
-    for a, b in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
-                 ((slice(None), slice(1, None)), (slice(None), slice(None, -1)))):  # fmt: skip
+    for a, b in (
+        ((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
+        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+    ):
         diff = z[b] - z[a]
         out[a] += diff
         out[b] -= diff

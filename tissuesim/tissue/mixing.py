@@ -66,8 +66,12 @@ def series(h: dict, i: dict, beta: float) -> dict:
 
     def springs(kh, ah, ki, ai):
         K = 1.0 / (beta / kh + (1.0 - beta) / ki)
-        kappa = np.array([series_exponent(*v, beta) for v in zip(
-            kh.ravel(), ah.ravel(), ki.ravel(), ai.ravel(), K.ravel(), strict=True)])  # fmt: skip
+        kappa = np.array(
+            [
+                series_exponent(*v, beta)
+                for v in zip(kh.ravel(), ah.ravel(), ki.ravel(), ai.ravel(), K.ravel(), strict=True)
+            ]
+        )
         return K, kappa.reshape(K.shape)
 
     k0, kappa0 = springs(h["k0"], h["kappa0"], i["k0"], i["kappa0"])
@@ -76,12 +80,18 @@ def series(h: dict, i: dict, beta: float) -> dict:
     both = (h["b0"] > 0) & (i["b0"] > 0)  # no parallel damper in one layer: none in series
     bh, bi = np.where(both, h["b0"], 1.0), np.where(both, i["b0"], 1.0)
     b0 = np.where(both, 1.0 / (beta / bh + (1.0 - beta) / bi), 0.0)
-    return {"k0": k0, "kappa0": kappa0, "b0": b0, "k": k, "kappa": kappa, "b": b,
-            "delta": h["delta"]}  # fmt: skip
+    return {
+        "k0": k0,
+        "kappa0": kappa0,
+        "b0": b0,
+        "k": k,
+        "kappa": kappa,
+        "b": b,
+        "delta": h["delta"],
+    }
 
 
-def series_exponent(kh: float, ah: float, ki: float, ai: float, K: float,
-                     beta: float) -> float:  # fmt: skip
+def series_exponent(kh: float, ah: float, ki: float, ai: float, K: float, beta: float) -> float:
     """The exponent [1/m] that gives the spring ``K`` [N/m] the force of the two springs in
     series at :data:`CALIBRATION_DEPTH`: the healthy sub-column ``(kh / beta, ah / beta)``
     and the inclusion's ``(ki / (1 - beta), ai / (1 - beta))`` carry one force, their

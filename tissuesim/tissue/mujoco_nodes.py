@@ -60,8 +60,9 @@ def node_radius(grid: GridSpec) -> float:
     return NODE_RADIUS * grid.cell
 
 
-def insert_nodes(root: ET.Element, grid: GridSpec, face: str, solref, solimp,
-                 timestep: float) -> None:  # fmt: skip
+def insert_nodes(
+    root: ET.Element, grid: GridSpec, face: str, solref, solimp, timestep: float
+) -> None:
     """Put the node bodies into the ``tissue`` body of a composed scene's XML tree.
 
     Each node: a slide joint along z, a point mass of the cell's tissue, and a
@@ -83,9 +84,18 @@ def insert_nodes(root: ET.Element, grid: GridSpec, face: str, solref, solimp,
         body = ET.SubElement(tissue, "body", name=f"node{i}", pos=f"{float(x)!r} {float(y)!r} 0")
         ET.SubElement(body, "joint", name=f"node{i}", type="slide", axis="0 0 1")
         ET.SubElement(body, "inertial", pos="0 0 0", mass=mass, diaginertia=f"{inertia} " * 3)
-        ET.SubElement(body, "geom", name=f"node{i}", type="sphere", size=repr(float(r)),
-                      pos=f"0 0 {-float(r)!r}", contype="0", conaffinity="0", condim="1",
-                      rgba="0.75 0.35 0.35 1")  # fmt: skip
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"node{i}",
+            type="sphere",
+            size=repr(float(r)),
+            pos=f"0 0 {-float(r)!r}",
+            contype="0",
+            conaffinity="0",
+            condim="1",
+            rgba="0.75 0.35 0.35 1",
+        )
         ET.SubElement(contact, "pair", geom2=f"node{i}", **pair)
 
 
@@ -114,16 +124,22 @@ class NodeTissue(Tissue):
         # the nodes go in as text: dm_control took 17 s to write 32 x 32 nodes' contact
         # pairs (1.7 s for the bodies alone); ElementTree takes 0.06 s
         tree = ET.fromstring(text)
-        insert_nodes(tree, scene.spec.grid, scene.face_geom, *scene.contact,
-                     timestep=float(scene.root.option.timestep))  # fmt: skip
+        insert_nodes(
+            tree,
+            scene.spec.grid,
+            scene.face_geom,
+            *scene.contact,
+            timestep=float(scene.root.option.timestep),
+        )
         return ET.tostring(tree, encoding="unicode")
 
     @classmethod
     def from_scene(cls, scene, model, tissue) -> "NodeTissue":
         return cls(model, scene.spec.grid, tissue, scene.face_geom)
 
-    def __init__(self, model: mujoco.MjModel, grid: GridSpec, tissue: ModelParams | Network,
-                 face_geom: str):  # fmt: skip
+    def __init__(
+        self, model: mujoco.MjModel, grid: GridSpec, tissue: ModelParams | Network, face_geom: str
+    ):
         super().__init__(model, grid, tissue)
         j0 = model.joint("node0")
         jn = model.joint(f"node{grid.n - 1}")

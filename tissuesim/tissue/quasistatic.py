@@ -79,11 +79,19 @@ def insert_surface(root, grid: GridSpec, arm_joints: list[str], timestep: float)
     depth = float(grid.thickness)
     if grid.nx >= 2 and grid.ny >= 2:  # MuJoCo height fields need 2 x 2 samples
         size = [sx, sy, depth, depth / 10]
-        field = part.asset.add("hfield", name=HFIELD, nrow=grid.ny, ncol=grid.nx, size=size,
-                               elevation=np.ones(grid.n))  # fmt: skip
-        part.worldbody.add("geom", name=HFIELD, type="hfield", hfield=field,
-                           pos=[0.0, 0.0, -depth], contype=0, conaffinity=0,
-                           material=root.find("material", "tissue"))  # fmt: skip
+        field = part.asset.add(
+            "hfield", name=HFIELD, nrow=grid.ny, ncol=grid.nx, size=size, elevation=np.ones(grid.n)
+        )
+        part.worldbody.add(
+            "geom",
+            name=HFIELD,
+            type="hfield",
+            hfield=field,
+            pos=[0.0, 0.0, -depth],
+            contype=0,
+            conaffinity=0,
+            material=root.find("material", "tissue"),
+        )
     joints = [root.find("joint", name) for name in arm_joints]
     for name in IMPLICIT_TENDONS if joints else ():
         fixed = part.tendon.add("fixed", name=name, damping=float(timestep))
@@ -107,24 +115,33 @@ class QuasiStaticTissue(Tissue):
 
     @staticmethod
     def insert_mjcf(root, scene) -> None:
-        insert_surface(root, scene.spec.grid, scene.joint_names(),
-                       float(scene.root.option.timestep))  # fmt: skip
+        insert_surface(
+            root, scene.spec.grid, scene.joint_names(), float(scene.root.option.timestep)
+        )
 
     @classmethod
     def from_scene(cls, scene, model, tissue) -> "QuasiStaticTissue":
         return cls(model, scene.spec.grid, tissue, scene.face_geom, scene.spec.patch_center)
 
-    def __init__(self, model: mujoco.MjModel, grid: GridSpec, tissue: ModelParams | Network,
-                 face_geom: str, center: tuple[float, float] = (0.0, 0.0)):  # fmt: skip
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        grid: GridSpec,
+        tissue: ModelParams | Network,
+        face_geom: str,
+        center: tuple[float, float] = (0.0, 0.0),
+    ):
         super().__init__(model, grid, tissue)
         face = model.geom(face_geom)
         self.face, self.body = face.id, int(face.bodyid[0])
         self.shape = shape_of(model, self.face)
         # the indenter's other geoms (its stem) press too: a small sphere pressed deeper
         # than its radius meets the tissue with its stem
-        self._others = [(g, shape_of(model, g), _lowest_offset(model, g))
-                        for g in range(model.ngeom)
-                        if model.geom_bodyid[g] == self.body and g != self.face]  # fmt: skip
+        self._others = [
+            (g, shape_of(model, g), _lowest_offset(model, g))
+            for g in range(model.ngeom)
+            if model.geom_bodyid[g] == self.body and g != self.face
+        ]
         xy = grid.node_xy() + np.asarray(center, dtype=float)  # node positions, world [m]
         self._x, self._y = (np.ascontiguousarray(c) for c in xy.T)  # contiguous: loops vectorise
         n = grid.n
@@ -137,16 +154,26 @@ class QuasiStaticTissue(Tissue):
         self._xfrc = np.zeros(6)
         e = self.elements
         self._totals = np.zeros(2)  # total element force [N], deepest node [m]
-        self._kernel_args = (e.pe, e.pb, e.pid, e.gated, e.se, e.sb, self.in_contact,
-                             self._totals, kernel.contact_scratch(n, e.network.nb))  # fmt: skip
+        self._kernel_args = (
+            e.pe,
+            e.pb,
+            e.pid,
+            e.gated,
+            e.se,
+            e.sb,
+            self.in_contact,
+            self._totals,
+            kernel.contact_scratch(n, e.network.nb),
+        )
         self._implicit = self._implicit_setup(model)
         self.membrane = self.layer = None
         if grid.coupling == "membrane":
             self.membrane = Membrane(grid.nx, grid.ny, grid.lateral, grid.fixed_edges)
             self._trial_force, self._trial_tangent = np.empty(n), np.empty(n)
         elif grid.coupling == "layer":
-            self.layer = Layer(grid.nx, grid.ny, grid.cell, grid.thickness, grid.poisson,
-                               grid.specimen_height)  # fmt: skip
+            self.layer = Layer(
+                grid.nx, grid.ny, grid.cell, grid.thickness, grid.poisson, grid.specimen_height
+            )
             self._lower = np.zeros(n)  # free depths this step [m]
             self._lower_y = np.zeros(n)  # the same as the operator sees them (f x) [m]
             self._xeq = np.zeros(n)  # the elements' equivalent depths [m]
@@ -212,8 +239,7 @@ class QuasiStaticTissue(Tissue):
     def _indenter_surface(self, d: mujoco.MjData, x, y, out, low, high, low_other) -> None:
         """The indenter's depth [m] over the points ``(x, y)`` [m] into ``out`` (-inf where
         it is not above them): its face and, near the surface, its other geoms."""
-        lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], x, y, low,
-                      high)  # fmt: skip
+        lowest_points(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face], x, y, low, high)
         near = []
         for g, shape, reach in self._others:
             if d.geom_xpos[g, 2] - reach(d.geom_xmat[g]) > STEM_REACH:  # far above: skip
@@ -279,8 +305,16 @@ class QuasiStaticTissue(Tissue):
             was = self._held[cells]
             self._held[last] = 1.0  # a cell off the outline is whole (or not reached)
             np.isfinite(self.surface[cells], out=self._over[:count])
-            outline_coverage(shapes, self._x, self._y, cells, self.grid.cell, fraction, depth,
-                             self._points[:, :count])  # fmt: skip
+            outline_coverage(
+                shapes,
+                self._x,
+                self._y,
+                cells,
+                self.grid.cell,
+                fraction,
+                depth,
+                self._points[:, :count],
+            )
             np.greater(depth, 0.0, out=self._pressed[:count])
             self.outline_updates += 1
             if hold > 0.0:
@@ -300,8 +334,9 @@ class QuasiStaticTissue(Tissue):
         return _moved(d.geom_xpos[self.face], d.geom_xmat[self.face], self._pose, self._lever)
 
     def _advance(self, m: mujoco.MjModel, d: mujoco.MjData, h: float) -> None:
-        self._indenter_surface(d, self._x, self._y, self.surface, self._low, self._high,
-                               self._low_other)  # fmt: skip
+        self._indenter_surface(
+            d, self._x, self._y, self.surface, self._low, self._high, self._low_other
+        )
         e = self.elements
         tangent = e.se[4]
         if self.layer is not None:
@@ -320,8 +355,18 @@ class QuasiStaticTissue(Tissue):
         else:
 
             def trial(x):
-                kernel.trial(x, h, e.pe, e.pb, e.pid, e.gated, e.se, e.sb, self._trial_force,
-                             self._trial_tangent)  # fmt: skip
+                kernel.trial(
+                    x,
+                    h,
+                    e.pe,
+                    e.pb,
+                    e.pid,
+                    e.gated,
+                    e.se,
+                    e.sb,
+                    self._trial_force,
+                    self._trial_tangent,
+                )
                 if not np.all(np.isfinite(self._trial_force)):
                     raise ModelValidityError(overflow_message(x))
                 return self._trial_force, self._trial_tangent
@@ -332,8 +377,9 @@ class QuasiStaticTissue(Tissue):
             self._totals[:] = e.force.sum(), x.max()
         self.pressing[:] = pressing
         ref = d.xipos[self.body]
-        _contact_wrench(self._x, self._y, self.pressing, tangent, self.in_contact, ref,
-                        self._wrench, self._K)  # fmt: skip
+        _contact_wrench(
+            self._x, self._y, self.pressing, tangent, self.in_contact, ref, self._wrench, self._K
+        )
         fz, tx, ty = self._wrench[:3]
         self._xfrc[2], self._xfrc[3], self._xfrc[4] = fz, tx, ty
         if self._implicit is not None:
@@ -367,8 +413,9 @@ class QuasiStaticTissue(Tissue):
         np.multiply(e.rate, h, out=y)  # warm start: the last step's rate carried on
         y += e.x0
         y *= f
-        u, active = self.layer.contact(self.surface, y, self.in_contact != 0, self._lower_y,
-                                       free_depth, commit)  # fmt: skip
+        u, active = self.layer.contact(
+            self.surface, y, self.in_contact != 0, self._lower_y, free_depth, commit
+        )
         self._u[:] = u
         self.in_contact[:] = active
         pressing = np.where(active, e.force * f, 0.0)
@@ -385,16 +432,20 @@ class QuasiStaticTissue(Tissue):
     def notes(self) -> list[str]:
         notes = []
         if self.layer is not None and self.edge_contact:
-            notes.append("the indenter pressed the patch edge: the layer beyond the patch "
-                         "carries no load, so the edge acts as a punch's edge there (use a "
-                         "larger patch, --cell or --grid)")  # fmt: skip
+            notes.append(
+                "the indenter pressed the patch edge: the layer beyond the patch "
+                "carries no load, so the edge acts as a punch's edge there (use a "
+                "larger patch, --cell or --grid)"
+            )
         if self.membrane is not None:
             decay, half = self.membrane_decay_length(), min(self.grid.size) / 2
             if decay > half / 3:  # the dent reaches the edges at more than e^-3 = 5 %
                 edges = "fixed" if self.grid.fixed_edges else "free"
-                notes.append(f"the membrane's decay length sqrt(T/k) = {decay * 1e3:.3g} mm "
-                             f"reaches the patch (half-width {half * 1e3:.3g} mm): its force "
-                             f"depends on the patch's size and its {edges} edges")  # fmt: skip
+                notes.append(
+                    f"the membrane's decay length sqrt(T/k) = {decay * 1e3:.3g} mm "
+                    f"reaches the patch (half-width {half * 1e3:.3g} mm): its force "
+                    f"depends on the patch's size and its {edges} edges"
+                )
         return notes
 
     def membrane_decay_length(self) -> float:

@@ -245,8 +245,9 @@ class Image(Region):
         area = total * (x1 - x0) * (y1 - y0) / (rows * cols)
         if total == 0:
             return np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]), 0.0
-        return np.array([(w.sum(axis=0) * xs).sum() / total,
-                         (w.sum(axis=1) * ys).sum() / total]), float(area)  # fmt: skip
+        return np.array(
+            [(w.sum(axis=0) * xs).sum() / total, (w.sum(axis=1) * ys).sum() / total]
+        ), float(area)
 
 
 def read_image(path: Path) -> np.ndarray:
@@ -268,8 +269,11 @@ def read_image(path: Path) -> np.ndarray:
         raise TissueMapError(f"{path}: cannot read the image ({exc})") from None
     values = np.asarray(values, dtype=float)
     if values.ndim == 3 and suffix == ".png":
-        values = values[..., :3] @ np.array([0.299, 0.587, 0.114]) if values.shape[2] >= 3 \
-            else values[..., 0]  # fmt: skip
+        values = (
+            values[..., :3] @ np.array([0.299, 0.587, 0.114])
+            if values.shape[2] >= 3
+            else values[..., 0]
+        )
     if values.ndim != 2:
         raise TissueMapError(f"{path}: the image must be 2-D (greyscale), got {values.shape}")
     if not (np.all(np.isfinite(values)) and values.min() >= 0 and values.max() <= 1):

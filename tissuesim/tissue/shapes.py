@@ -69,8 +69,9 @@ def shape_of(model: mujoco.MjModel, geom: int) -> Shape:
     if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
         radius, half = float(size[0]), float(size[1])
         angle = 2 * math.pi * np.arange(CYLINDER_FACETS) / CYLINDER_FACETS
-        sides = np.column_stack([np.cos(angle), np.sin(angle), np.zeros_like(angle),
-                                 np.full_like(angle, radius)])  # fmt: skip
+        sides = np.column_stack(
+            [np.cos(angle), np.sin(angle), np.zeros_like(angle), np.full_like(angle, radius)]
+        )
         caps = np.array([[0.0, 0.0, 1.0, half], [0.0, 0.0, -1.0, half]])
         return Shape(POLYTOPE, np.vstack([caps, sides]))
     if gtype == mujoco.mjtGeom.mjGEOM_MESH:
@@ -87,8 +88,15 @@ def shape_of(model: mujoco.MjModel, geom: int) -> Shape:
     )
 
 
-def lowest_points(shape: Shape, pos: np.ndarray, mat: np.ndarray, x: np.ndarray, y: np.ndarray,
-                  out: np.ndarray, work: np.ndarray | None = None) -> None:  # fmt: skip
+def lowest_points(
+    shape: Shape,
+    pos: np.ndarray,
+    mat: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    out: np.ndarray,
+    work: np.ndarray | None = None,
+) -> None:
     """Height [m] of the indenter's lowest point above each node ``(x, y)`` [m] (world;
     two contiguous ``(n,)`` arrays, so that the loops over nodes vectorise), ``+inf``
     where the vertical line misses it; geom at ``pos`` [m] with rotation ``mat`` (9,)
@@ -146,9 +154,16 @@ def _polytope(c, mat, planes, x, y, out, hi):
         out[i] = out[i] if out[i] <= hi[i] else math.inf
 
 
-def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarray,
-                     cell: float, fraction: np.ndarray, depth: np.ndarray,
-                     points: np.ndarray) -> None:  # fmt: skip
+def outline_coverage(
+    shapes: list,
+    x: np.ndarray,
+    y: np.ndarray,
+    cells: np.ndarray,
+    cell: float,
+    fraction: np.ndarray,
+    depth: np.ndarray,
+    points: np.ndarray,
+) -> None:
     """For the grid cells ``cells`` the indenter's outline crosses (centres ``x, y`` [m],
     side ``cell`` [m]): the fraction of each cell the indenter presses (below the
     undeformed surface z = 0) into ``fraction``, and its depth [m] at the pressed point
@@ -165,8 +180,15 @@ def outline_coverage(shapes: list, x: np.ndarray, y: np.ndarray, cells: np.ndarr
     _coverage(*_pack(shapes), x, y, cells, cell, fraction, depth, points)
 
 
-def outline_depths(shapes: list, surface: np.ndarray, cells: np.ndarray, points: np.ndarray,
-                   over: np.ndarray, pressed: np.ndarray, depth: np.ndarray) -> bool:  # fmt: skip
+def outline_depths(
+    shapes: list,
+    surface: np.ndarray,
+    cells: np.ndarray,
+    points: np.ndarray,
+    over: np.ndarray,
+    pressed: np.ndarray,
+    depth: np.ndarray,
+) -> bool:
     """The indenter's depth [m] at the outline's cells ``cells`` into ``depth``: over the
     cell's centre (``surface``, where finite) or at the pressed point nearest it that
     :func:`outline_coverage` found (``points``); ``shapes`` as for that function. Returns
@@ -206,8 +228,7 @@ def _world_planes(planes, ends, pos, mats, out):
 
 
 @njit(cache=True)
-def _outline_depths(kinds, radii, planes, ends, pos, surface, cells, points, over, pressed,
-                    depth):  # fmt: skip
+def _outline_depths(kinds, radii, planes, ends, pos, surface, cells, points, over, pressed, depth):
     same = True
     for m in range(cells.shape[0]):
         d = surface[cells[m]]

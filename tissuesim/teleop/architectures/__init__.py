@@ -31,5 +31,13 @@ def make(name: str, model: ModelParams | None = None, **options) -> Architecture
     return ARCHITECTURES[name]()
 
 
-__all__ = ["ARCHITECTURES", "Architecture", "Direct", "MasterPacket", "ModelMediated",
-           "Passive", "SlavePacket", "make"]  # fmt: skip
+__all__ = [
+    "ARCHITECTURES",
+    "Architecture",
+    "Direct",
+    "MasterPacket",
+    "ModelMediated",
+    "Passive",
+    "SlavePacket",
+    "make",
+]
