@@ -44,7 +44,6 @@ docs/inclusions.md.
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from tissuesim.rheology import Network
 
@@ -104,6 +103,8 @@ def series_exponent(kh: float, ah: float, ki: float, ai: float, K: float, beta: 
 
     def gap(x):  # ln f_h(x) - ln f_i(d - x), increasing in x
         return lh + math.log(x) + eh * x - li - math.log(d - x) - ei * (d - x)
+
+    from scipy.optimize import brentq  # here: scipy.optimize costs 0.3 s of every start
 
     tiny = d * 1e-15
     x = brentq(gap, tiny, d - tiny, xtol=1e-18, rtol=1e-15)

@@ -44,7 +44,6 @@ from tissuesim.rheology import ModelParams, Network, kernel
 from tissuesim.rheology.elements import overflow_message
 from tissuesim.tissue.base import Tissue
 from tissuesim.tissue.grid import GridSpec
-from tissuesim.tissue.layer import Layer
 from tissuesim.tissue.membrane import Membrane
 from tissuesim.tissue.shapes import lowest_points, outline_coverage, outline_depths, shape_of
 
@@ -171,6 +170,9 @@ class QuasiStaticTissue(Tissue):
             self.membrane = Membrane(grid.nx, grid.ny, grid.lateral, grid.fixed_edges)
             self._trial_force, self._trial_tangent = np.empty(n), np.empty(n)
         elif grid.coupling == "layer":
+            # imported here: scipy.fft and the layer's kernels cost 0.25 s at every start
+            from tissuesim.tissue.layer import Layer
+
             self.layer = Layer(
                 grid.nx, grid.ny, grid.cell, grid.thickness, grid.poisson, grid.specimen_height
             )
