@@ -15,8 +15,8 @@ import numpy as np
 
 from tissuesim import library
 from tissuesim.control import closed_loop, pdc, qlpv, tp
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine
+from tissuesim.outputs import write_json
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_control.json"
 

@@ -31,8 +31,8 @@ from tissuesim import library
 from tissuesim.drivers.kinematic import KinematicDriver
 from tissuesim.drivers.path import ContactPath
 from tissuesim.indenters import Indenter
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine
+from tissuesim.outputs import write_json
 from tissuesim.rheology.elements import kernel_params
 from tissuesim.scene import SceneSpec
 from tissuesim.session import Session

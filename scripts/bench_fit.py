@@ -24,7 +24,9 @@ numbers meaningless). Prints and saves JSON.
 Issue 25, in the same script: leave one rate out on the power-law multi-rate set
 (``tests/data/synthetic-multirate/power-law``, a law no fitted family contains)
 for every registered model, ranked by the worst left-out curve (goal: the best
-within 1.5 % of peak RMSE and 5 % largest error on every left-out rate); and the
+within 1.5 % of peak RMSE and 5 % largest error on every left-out rate; the regularised
+spectrum, ``qlv-spectrum``, chooses its smoothness by leave-one-curve-out among the three
+fitted rates, nested inside the outer loop, and reports it per fold); and the
 cost of a 1 ms step of a 32 x 32 distributed tissue (the quasi-static surface,
 a kinematic flat punch) with the fractional element against the nonlinear
 Wiechert (goal: at most 2x). ``--part loo`` or ``--part tissue`` runs that part
@@ -45,11 +47,12 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
-from tissuesim import fit, io, library, protocols  # noqa: E402
+from tissuesim import fit, library, protocols  # noqa: E402
+from tissuesim.curves import Curve, read_curve
 from tissuesim.fit import posterior  # noqa: E402
 from tissuesim.fit.objective import Objective  # noqa: E402
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine  # noqa: E402
+from tissuesim.outputs import write_json
 from tissuesim.synthetic import sampled_curve  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,11 +67,11 @@ def power_law_curves(every: int) -> list[fit.FitCurve]:
     fast relaxation), every ``every``-th after."""
     out = []
     for ramp in RAMPS_S:
-        c = io.read_curve(POWER_LAW / f"ramp-hold-{ramp:g}s.csv")
+        c = read_curve(POWER_LAW / f"ramp-hold-{ramp:g}s.csv")
         end, _ = fit.loading_end(c.x, c.t)
         keep = c.t <= c.t[end] + 2.0
         keep[::every] = keep[-1] = True
-        thin = io.Curve(c.t[keep], c.x[keep], c.f[keep], f"ramp {ramp:g} s")
+        thin = Curve(c.t[keep], c.x[keep], c.f[keep], f"ramp {ramp:g} s")
         out.append(fit.prepare(thin, name=thin.source))
     return out
 
@@ -97,13 +100,18 @@ def leave_one_rate_out(
         rows.append(
             {
                 "model": name,
-                "parameters": len(fit.make_space(cls, curves).names),
+                "parameters": _fitted_count(cls, curves, v),
                 "rmse_fraction_of_peak": [c.rmse_fraction_of_peak for c in v.left_out],
                 "max_error_fraction_of_peak": [c.max_error_fraction_of_peak for c in v.left_out],
                 "worst_rmse_fraction_of_peak": v.worst_error,
                 "wall_time_s": time.perf_counter() - t0,
             }
         )
+        if v.left_out[0].regularisation is not None:  # qlv-spectrum: its penalty per fold
+            rows[-1]["regularisation"] = {
+                key: [c.regularisation[key] for c in v.left_out]
+                for key in ("lambda", "effective_parameters", "active_weights")
+            }
         print(f"loo {name}: worst {100 * v.worst_error:.2f} % ({rows[-1]['wall_time_s']:.0f} s)")
     rows.sort(key=lambda r: r["worst_rmse_fraction_of_peak"])
     return {
@@ -113,13 +121,27 @@ def leave_one_rate_out(
     }
 
 
+def _fitted_count(cls, curves, v) -> int:
+    """Fitted values: the space's log-parameters; for a regularised spectrum the elastic
+    law's and the weights of the first fold's grid, its fixed times not counted (the
+    effective number is in ``regularisation``)."""
+    if v.left_out[0].regularisation is None:
+        return len(fit.make_space(cls, curves).names)
+    return sum(1 for n in v.left_out[0].params if not n.startswith("tau"))
+
+
 def tissue_step(tiny: bool) -> dict:
     """Wall time of a 32 x 32 palpation (kinematic flat punch, 3 mm held) per 1 ms step
     (median of 5 runs, the two models alternated), nonlinear Wiechert (Table 4.6) against
-    the fractional element of equal springs; the ratio is the median over the pairs."""
+    the fractional element of equal springs, and the regularised spectrum's element
+    (``nonlinear-wiechert-spectrum``: its 16 branches of 1 ms-100 s with the same spring-pot's
+    weights, the trapezoidal rule on its grid); the ratios are the medians over the pairs."""
+    import math
+
     from tissuesim.indenters import Indenter
     from tissuesim.palpation import Palpation, palpate
-    from tissuesim.rheology import NonlinearFractionalWiechert
+    from tissuesim.rheology import NonlinearFractionalWiechert, SpectrumWiechert
+    from tissuesim.rheology.qlv_spectrum import spectrum_times
     from tissuesim.scene import SceneSpec
     from tissuesim.tissue.grid import GridSpec
 
@@ -129,7 +151,17 @@ def tissue_step(tiny: bool) -> dict:
     )
     history = protocols.ramp_hold(3e-3, 100e-3 / 60, 0.5 if tiny else 5.0, 1e-3)
     scene = SceneSpec(arm="mocap", indenter=Indenter("flat", 30e-3), grid=GridSpec(32, 32))
-    models = {"nonlinear-wiechert": nw, "nonlinear-fractional-wiechert": frac}
+    tau = spectrum_times(100.0)
+    step = math.log(tau[1] / tau[0])
+    weights = nw.k1 * math.sin(0.3 * math.pi) / math.pi * step * tau**-0.3
+    spectrum = SpectrumWiechert(
+        k0=nw.k0, kappa0=nw.kappa0, kappa=nw.kappa1, k=tuple(weights), tau=tuple(tau)
+    )
+    models = {
+        "nonlinear-wiechert": nw,
+        "nonlinear-fractional-wiechert": frac,
+        "nonlinear-wiechert-spectrum": spectrum,
+    }
     for params in models.values():  # compile
         palpate(Palpation(scene, params, protocols.ramp_hold(1e-3, 1e-2, 0.01, 1e-3)))
     runs = {label: [] for label in models}
@@ -149,6 +181,9 @@ def tissue_step(tiny: bool) -> dict:
     pairs = np.divide(*(runs[k] for k in ("nonlinear-fractional-wiechert", "nonlinear-wiechert")))
     out["ratio"] = float(np.median(pairs))  # the median of the alternated pairs' ratios
     out["ratio_runs"] = pairs.tolist()
+    pairs = np.divide(*(runs[k] for k in ("nonlinear-wiechert-spectrum", "nonlinear-wiechert")))
+    out["ratio_spectrum"] = float(np.median(pairs))
+    out["ratio_spectrum_runs"] = pairs.tolist()
     return out
 
 
@@ -162,7 +197,7 @@ def problems() -> dict[str, list[fit.FitCurve]]:
             fit.prepare(sampled_curve(truth, relax, 62.5, 5e-3, rng, "relax")),
             fit.prepare(sampled_curve(truth, slow, 62.5, 5e-3, rng, "slow")),
         ],
-        "Ecoflex 00-30 ramp (measured)": [fit.prepare(io.read_curve(ECOFLEX))],
+        "Ecoflex 00-30 ramp (measured)": [fit.prepare(read_curve(ECOFLEX))],
     }
 
 

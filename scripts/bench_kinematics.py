@@ -18,8 +18,8 @@ import numpy as np
 import pinocchio as pin
 
 from tissuesim import arm as arms
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine
+from tissuesim.outputs import write_json
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_kinematics.json"
 

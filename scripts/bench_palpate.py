@@ -44,8 +44,8 @@ import numpy as np
 
 from tissuesim import library, protocols
 from tissuesim.indenters import Indenter
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine
+from tissuesim.outputs import write_json
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.scene import SceneSpec
 from tissuesim.tissue import GridSpec

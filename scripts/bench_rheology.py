@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from tissuesim import library, protocols
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine
+from tissuesim.outputs import write_json
 from tissuesim.rheology import Elements
 from tissuesim.rheology.reference import reference_force
 from tissuesim.simulate import simulate

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tissuesim.io import write_json
 from tissuesim.machine import describe as describe_machine
+from tissuesim.outputs import write_json
 from tissuesim.sweep import LocalEngine, RayEngine, SweepFolder, load, run_sweep
 from tissuesim.sweep.progress import Progress
 

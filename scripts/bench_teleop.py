@@ -13,7 +13,7 @@ a plain palpation (:mod:`tissuesim.palpation`, planned arm, no teleoperation) on
 grid. Goal: p99 <= 1 ms on one core for 32 x 32 (the dVRK's teleoperation rate, 1 kHz).
 
 Command to force over UDP (``--only serve``). ``tissuesim serve``'s service (the MuJoCo PSM
-on a 16 x 16 tissue behind :class:`~tissuesim.teleop.bridge.PSMBridge`, paced to the wall
+on a 16 x 16 tissue behind :class:`~tissuesim.teleop.psm_service.PSMBridge`, paced to the wall
 clock) and a client in a separate process on 127.0.0.1 streaming ``servo_cp`` at 1 kHz (a
 2 mm press and release), once per wire format in the same run: binary, then dvrk-json.
 Latency of command ``n``, at the client (wall clock): from sending it to receiving the force
@@ -24,7 +24,7 @@ tick's ``measured_cf``). It includes the wait for the next tick (0-1 ms, the ser
 at the start of its tick) and one tick. Median and p99 [us].
 
 Flood (``--only flood``). An external master over the UDP bridge (``--operator udp``: the
-bridge, :class:`~tissuesim.teleop.bridge.UDPMaster`, the loop and the slave, paced to the
+bridge, :class:`~tissuesim.teleop.udp_master.UDPMaster`, the loop and the slave, paced to the
 wall clock) and a client in a separate process on 127.0.0.1 pressing, holding and releasing
 at 1 kHz. For each wire format (binary, dvrk-json) two sessions in the same run: the client
 alone (the peer), then the client plus a flood of ``--flood-rate`` datagrams per second
@@ -62,8 +62,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tissuesim import library  # noqa: E402
-from tissuesim.io import write_json  # noqa: E402
 from tissuesim.machine import describe as describe_machine  # noqa: E402
+from tissuesim.outputs import write_json  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_teleop.json"
 ARCHITECTURES = ("direct", "model", "passive")
@@ -348,8 +348,9 @@ def bench_serve(fmt: str, seconds: float, nodes: int, core) -> dict:
     client streaming servo_cp; its command-to-force latency."""
     from tissuesim.drivers.teleop import CRTKDriver
     from tissuesim.session import Session
-    from tissuesim.teleop.bridge import Bridge, BridgeLimits, PSMBridge
+    from tissuesim.teleop.bridge import Bridge, BridgeLimits
     from tissuesim.teleop.experiment import Setup, scene_spec
+    from tissuesim.teleop.psm_service import PSMBridge
     from tissuesim.teleop.streamer import wire_format
 
     spec, specific = scene_spec(Setup(library.get(TISSUE).model_params()), nodes)
@@ -393,10 +394,11 @@ def bench_flood(
 ) -> dict:
     """One external-master session over the bridge in wire format ``fmt``, with a flood of
     ``rate`` datagrams/s (0: the client alone)."""
-    from tissuesim.teleop.bridge import Bridge, BridgeLimits, UDPMaster
+    from tissuesim.teleop.bridge import Bridge, BridgeLimits
     from tissuesim.teleop.experiment import Setup, run_scene
     from tissuesim.teleop.loop import run_lumped
     from tissuesim.teleop.streamer import wire_format
+    from tissuesim.teleop.udp_master import UDPMaster
 
     class TimedBridge(Bridge):
         """Stamps how late each state packet leaves after its tick's scheduled start."""

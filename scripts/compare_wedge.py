@@ -26,7 +26,7 @@ import numpy as np
 
 from tissuesim import library, prescribed_shape, protocols
 from tissuesim.indenters import Indenter
-from tissuesim.io import write_json
+from tissuesim.outputs import write_json
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.scene import SceneSpec
 from tissuesim.tissue import GridSpec

@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tissuesim import io, library, protocols
+from tissuesim import library, protocols
+from tissuesim.outputs import write_csv
 from tissuesim.rheology.reference import reference_force
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -86,7 +87,7 @@ def write_power_law(out: Path) -> None:
     for ramp, h, f in zip(RAMPS_S, histories, truths, strict=True):
         noisy = f + rng.normal(0.0, noise, f.size)
         path = out / f"ramp-hold-{ramp:g}s.csv"
-        io.write_csv(path, {"time_s": h.t, "depth_m": h.x, "force_N": noisy, "truth_N": f})
+        write_csv(path, {"time_s": h.t, "depth_m": h.x, "force_N": noisy, "truth_N": f})
         print(f"{path}: {h.t.size} samples, peak {f.max():.4g} N, noise {noise:.3g} N")
 
 
@@ -99,7 +100,7 @@ def write_nonlinear_wiechert(out: Path) -> None:
         f = reference_force(truth, h)
         noisy = f + rng.normal(0.0, NOISE_N, f.size)
         path = out / f"ramp-hold-{rate:g}mm-min.csv"
-        io.write_csv(path, {"time_s": h.t, "depth_m": h.x, "force_N": noisy, "truth_N": f})
+        write_csv(path, {"time_s": h.t, "depth_m": h.x, "force_N": noisy, "truth_N": f})
         print(f"{path}: {h.t.size} samples, peak {f.max():.4g} N")
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from tissuesim import library, protocols
-from tissuesim.io import write_json
+from tissuesim.outputs import write_json
 from tissuesim.rheology import Wiechert
 from tissuesim.rheology.closed_form import step_response
 from tissuesim.simulate import simulate

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tissuesim import io
 from tissuesim.cli import main
-from tissuesim.io import read_si_curve
+from tissuesim.curves import read_curve, read_si_curve
+from tissuesim.outputs import dumps_json
 from tissuesim.protocols import ramp_hold
 from tissuesim.rheology import Wiechert
 from tissuesim.rheology.closed_form import response
@@ -211,7 +211,7 @@ def test_simulate_reads_the_depth_history_of_a_testing_machine_export(tmp_path, 
         "--no-plot",
     ]
     assert main(argv) == 0
-    sim, meas = read_si_curve(out), io.read_curve(export)
+    sim, meas = read_si_curve(out), read_curve(export)
     assert np.array_equal(sim.t, meas.t) and np.array_equal(sim.x, meas.x)  # 58 rows, 3.8 mm
     # without its force column it is still a depth history
     lines = export.read_text().splitlines()
@@ -228,7 +228,7 @@ def test_json_helper_writes_null_for_what_json_cannot_hold():
         "c": np.array([1.0, -math.inf]),
         "d": (np.bool_(True), 0.5),
     }
-    assert strict(io.dumps_json(obj)) == {
+    assert strict(dumps_json(obj)) == {
         "a": None,
         "b": [None, 3],
         "c": [1.0, None],

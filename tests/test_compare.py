@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tissuesim import io
 from tissuesim.cli import main
+from tissuesim.curves import read_curve
 
 DATA = Path(__file__).parent / "data" / "ecoflex-specimens"
 BOUNDS = ["--rmse", "1%", "--max", "2%"]
@@ -90,7 +90,7 @@ def test_errors_equal_numpy_on_the_written_csv(ef30, tmp_path, capsys):
     with open(csv) as f:
         assert f.readline().strip() == "time_s,depth_m,measured_N,simulated_N,residual_N"
     t, x, meas, sim, res = np.loadtxt(csv, delimiter=",", skiprows=1, unpack=True)
-    raw = io.read_curve(DATA / "EF10_0T_A2.csv")  # the file as read: the CSV keeps it
+    raw = read_curve(DATA / "EF10_0T_A2.csv")  # the file as read: the CSV keeps it
     assert np.array_equal(t, raw.t) and np.array_equal(x, raw.x) and np.array_equal(meas, raw.f)
     assert np.array_equal(res, sim - meas)
     peak = np.max(np.abs(meas))

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tissuesim import fit, io, library, protocols
+from tissuesim import fit, library, protocols
 from tissuesim.cli import main
-from tissuesim.io import Curve
+from tissuesim.curves import Curve, read_curve, read_si_curve
 from tissuesim.protocols import History
 from tissuesim.rheology import Kelvin, KelvinVoigt, NonlinearWiechert
 from tissuesim.rheology.reference import reference_force
@@ -167,7 +167,7 @@ def test_ecoflex_regression():
     Acceptance is 1.5 % of peak; this code reaches 0.032 %, so a change that
     makes it 3x worse fails too.
     """
-    r = fit.fit("nonlinear-wiechert", [fit.prepare(io.read_curve(ECOFLEX))])
+    r = fit.fit("nonlinear-wiechert", [fit.prepare(read_curve(ECOFLEX))])
     frac = r.curves[0].rmse_fraction_of_peak
     assert frac <= 1e-3  # achieved 3.24e-4
     assert r.discretisation_error < 1e-7  # achieved 6.6e-9; bound 15x
@@ -272,7 +272,7 @@ def test_jacobian_equals_central_differences(offset_objective, near_upper_bound)
 
 
 def test_ideal_step_leaves_a_ramp_alone():
-    c = fit.prepare(io.read_curve(ECOFLEX), ideal_step=True)
+    c = fit.prepare(read_curve(ECOFLEX), ideal_step=True)
     assert not c.ideal_step and c.samples == 1202
 
 
@@ -343,8 +343,8 @@ def test_cli_fit_json_area_and_saved_tissue(tmp_path, capsys):
         )
         == 0
     )
-    f = io.read_si_curve(out).f
-    meas = io.read_curve(ECOFLEX)
+    f = read_si_curve(out).f
+    meas = read_curve(ECOFLEX)
     # fit -> saved specific entry -> simulated at 10 ms: achieved -0.25 % (bound 2x)
     assert f[-1] == pytest.approx(np.interp(10e-3, meas.x, meas.f), rel=5e-3)
     # a name can only be used once
@@ -364,13 +364,15 @@ def test_cli_model_all_ranks_the_nonlinear_model_first(capsys):
     # added, the 2-branch one or the two-phase model before
     assert ranked[0] in ("nonlinear-wiechert-n", "nonlinear-wiechert", "two-phase")
     # the ranking is by BIC, recomputed here from what each result reports (its per-curve
-    # RMSE as a fraction of peak and sample counts, its parameter count):
-    # BIC = n ln(SSR / n) + p ln n, SSR the sum of squared residuals / peak
+    # RMSE as a fraction of peak and sample counts, its parameter count; a regularised
+    # spectrum's effective one): BIC = n ln(SSR / n) + p ln n, SSR the sum of squared
+    # residuals / peak
     bics = []
     for res in report["results"]:
         n = sum(c["samples"] for c in res["curves"])
         ssr = sum(c["samples"] * c["rmse_fraction_of_peak"] ** 2 for c in res["curves"])
-        bics.append(n * np.log(ssr / n) + len(res["params"]) * np.log(n))
+        p = res.get("regularisation", {}).get("effective_parameters", len(res["params"]))
+        bics.append(n * np.log(ssr / n) + p * np.log(n))
         assert res["bic"] == pytest.approx(bics[-1], rel=1e-12, abs=1e-9)  # round-off
     assert np.all(np.diff(bics) >= 0), dict(zip(ranked, bics, strict=True))
 

@@ -7,7 +7,7 @@ import numpy as np
 from tissuesim import fit, protocols
 from tissuesim.cli import main
 from tissuesim.fit.pinning import data_scales, hint, hints
-from tissuesim.io import write_csv
+from tissuesim.outputs import write_csv
 from tissuesim.rheology import NonlinearWiechertN
 from tissuesim.synthetic import sampled_curve
 

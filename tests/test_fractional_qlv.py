@@ -8,8 +8,8 @@ from scipy.integrate import quad
 from scipy.special import erfcx
 
 from tissuesim import fit, protocols
+from tissuesim.curves import Curve
 from tissuesim.errors import ParameterError
-from tissuesim.io import Curve
 from tissuesim.rheology.qlv_fractional import VALID_WINDOW, FractionalQLV
 
 T = np.geomspace(*VALID_WINDOW, 300)
@@ -123,13 +123,13 @@ def test_fitted_to_three_slow_ramps_it_predicts_the_fastest():
     misses the peak by 10 %)."""
     from pathlib import Path
 
-    from tissuesim import io
+    from tissuesim.curves import read_curve
     from tissuesim.fit.validation import predict
 
     data = Path(__file__).parent / "data" / "synthetic-multirate" / "power-law"
     curves = []
     for ramp in (0.1, 1.0, 10.0, 100.0):
-        c = io.read_curve(data / f"ramp-hold-{ramp:g}s.csv")
+        c = read_curve(data / f"ramp-hold-{ramp:g}s.csv")
         end, _ = fit.loading_end(c.x, c.t)
         keep = c.t <= c.t[end] + 2.0
         keep[::50] = keep[-1] = True

@@ -13,11 +13,11 @@ import tissuesim
 from tissuesim import library
 from tissuesim.cli import main
 from tissuesim.errors import LibraryError, OptionError, ParameterError, ProtocolError, ValidityError
-from tissuesim.io import dumps_json
 from tissuesim.jobs.palpate import PalpationJob
 from tissuesim.jobs.protocol import Protocol
 from tissuesim.jobs.scan import ScanningJob
 from tissuesim.jobs.tissue import Tissue
+from tissuesim.outputs import dumps_json
 
 SHORT = Protocol("ramp-hold", depth=2e-3, rate=750e-3 / 60, hold=0.1)  # [m, m/s, s]
 SMALL = dict(arm="mocap", nodes=4)

@@ -403,9 +403,9 @@ class _Tilting(KinematicDriver):
         c, s = math.cos(a / 2), math.sin(a / 2)
         w0, x0, y0, z0 = self._q0  # (cos, 0, sin, 0) about y, times the rest pose
         self._quat[:] = (c * w0 - s * y0, c * x0 + s * z0, c * y0 + s * w0, c * z0 - s * x0)
-        up = self._offset - self._centre
+        up, mocap = self.actuator.offset - self._centre, self.actuator.mocap
         p = self.path.p_world[k]
-        self._mocap[:] = (p[0] + up * math.sin(a), p[1], p[2] + self._centre + up * math.cos(a))
+        mocap[:] = (p[0] + up * math.sin(a), p[1], p[2] + self._centre + up * math.cos(a))
 
 
 def test_a_tilting_punch_has_its_coverage_found_again(monkeypatch):

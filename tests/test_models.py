@@ -250,4 +250,6 @@ def test_every_model_is_registered():
         "nonlinear-fractional-wiechert",
         "qlv-fung",
         "qlv-fractional",
+        "qlv-spectrum",
+        "nonlinear-wiechert-spectrum",
     }

@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from tissuesim import io, library, prescribed_shape, protocols, scene
+from tissuesim import library, prescribed_shape, protocols, scene
 from tissuesim.cli import main
+from tissuesim.curves import read_curve, read_si_curve
 from tissuesim.drivers.kinematic import KinematicDriver
 from tissuesim.drivers.path import ContactPath
 from tissuesim.errors import ModelValidityError, SimulationError
@@ -77,7 +78,7 @@ def test_tissue_contact_equals_the_single_element_times_area_at_every_sample(his
     samples. The issue asks for 1e-3 of peak; achieved 1.7e-15 (750 mm/min) and
     1.2e-12 (the measured history)."""
     if history == "ecoflex":
-        curve = io.read_curve(ECOFLEX)
+        curve = read_curve(ECOFLEX)
         history = protocols.from_samples(curve.t - curve.t[0], np.maximum(curve.x, 0.0) * 0.2)
     rec = run("mocap", 4, history=history, frames_every=0)
     commanded = protocols.from_samples(rec.t, rec["depth_cmd_m"])
@@ -252,7 +253,7 @@ def test_measured_ecoflex_ramp_end_to_end():
     cover the multi-start). Achieved RMSE 0.062 % of peak (the fit's own: 0.063 %)."""
     from tissuesim import fit
 
-    curve = io.read_curve(ECOFLEX)
+    curve = read_curve(ECOFLEX)
     area = np.pi * 0.025**2
     lumped = fit.fit("nonlinear-wiechert", [fit.prepare(curve)], starts=1).model
     side = np.sqrt(area)
@@ -457,7 +458,7 @@ def test_cli_palpate_writes_csv_plot_and_summary(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["palpate", "--arm", "mocap", "--grid", "4", "--hold", "0.2s", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    data = io.read_si_curve(tmp_path / "tissuesim-out" / "palpate.csv")
+    data = read_si_curve(tmp_path / "tissuesim-out" / "palpate.csv")
     assert data.t[0] == 0.0 and data.f.max() == pytest.approx(summary["peak_force_N"], rel=1e-15)
     assert (tmp_path / "tissuesim-out" / "palpate.png").stat().st_size > 0
     header = (tmp_path / "tissuesim-out" / "palpate.csv").read_text().splitlines()[0]

@@ -117,9 +117,9 @@ def test_pooled_parameters_are_the_peak_weighted_mean_of_the_specimens(fitted):
 
 def _peak(row: dict, base: Path) -> float:
     """Largest measured force [N] of a specimen's curve, read again from its file."""
-    from tissuesim import io
+    from tissuesim.curves import read_curve
 
-    return float(np.max(np.abs(io.read_curve(base / row["in.curves"][0]).f)))
+    return float(np.max(np.abs(read_curve(base / row["in.curves"][0]).f)))
 
 
 def test_the_spread_is_the_sample_statistics_of_the_specimens_own_values(fitted):

@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tissuesim import fit, io, protocols
+from tissuesim import fit, protocols
+from tissuesim.curves import read_curve
 from tissuesim.fit import posterior
 from tissuesim.fit.objective import Objective
 from tissuesim.rheology import Kelvin, KelvinVoigt
@@ -62,7 +63,7 @@ def test_ecoflex_posterior_flags_what_gauss_newton_flags():
     """The 8-parameter nonlinear Wiechert on the measured Ecoflex ramp (CC BY 4.0): the
     posterior (short chain, 10 ms steps: a test, not a converged run) leaves b1 as
     undetermined as the Gauss-Newton analysis does, and nothing else."""
-    c = [fit.prepare(io.read_curve(ECOFLEX), max_dt=0.1)]
+    c = [fit.prepare(read_curve(ECOFLEX), max_dt=0.1)]
     r, post = sample(c, "nonlinear-wiechert", starts=4, walkers=32, steps=400, seed=0)
     assert r.undetermined == ["b1"]
     assert post.undetermined == r.undetermined

@@ -8,8 +8,8 @@ from scipy.special import exp1
 
 from tissuesim import protocols
 from tissuesim.cli import main
+from tissuesim.curves import read_si_curve
 from tissuesim.errors import ParameterError
-from tissuesim.io import read_si_curve
 from tissuesim.rheology import MODELS, FungQLV
 
 T = np.geomspace(1e-4, 1e6, 2000)

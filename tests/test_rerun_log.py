@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from tissuesim import io
 from tissuesim.cli import main
+from tissuesim.curves import read_si_curve
+from tissuesim.outputs import write_csv
 
 
 def read_rrd(path, store=None):
@@ -136,7 +137,7 @@ def test_palpation_recording_matches_the_csv(tmp_path, monkeypatch, capsys):
     argv = ["palpate", "--arm", "psm", "--grid", "4", "--hold", "0.2s", "--rerun", f"save:{rrd}"]
     assert main(argv) == 0
     chunks = read_rrd(rrd)
-    csv = io.read_si_curve(tmp_path / "tissuesim-out" / "palpate.csv")
+    csv = read_si_curve(tmp_path / "tissuesim-out" / "palpate.csv")
     forces = np.array([v[0] for v in column(chunks["/forces/tissue_reaction"], "Scalars:scalars")])
     times = np.array(column(chunks["/forces/tissue_reaction"], "sim_time")) * 1e-9
     order = np.argsort(times, kind="stable")  # rerun may store a series in several chunks
@@ -225,7 +226,7 @@ def test_off_records_nothing_and_never_loads_rerun(tmp_path):
 def test_fit_recording_has_measured_fitted_and_residuals(tmp_path, capsys):
     curve = tmp_path / "c.csv"
     t = np.linspace(0, 2, 201)
-    io.write_csv(curve, {"time_s": t, "depth_m": 1e-3 * t, "force_N": 0.3 * t + 0.01 * t**2})
+    write_csv(curve, {"time_s": t, "depth_m": 1e-3 * t, "force_N": 0.3 * t + 0.01 * t**2})
     rrd = tmp_path / "fit.rrd"
     assert main(["fit", "--model", "kelvin", "--curve", str(curve), "--rerun", f"save:{rrd}"]) == 0
     chunks = read_rrd(rrd)

@@ -9,10 +9,10 @@ import pytest
 
 from tissuesim import library, protocols, scene
 from tissuesim.cli import main
+from tissuesim.curves import read_si_curve
 from tissuesim.drivers.phases import ScanPhase
 from tissuesim.errors import ProtocolError
 from tissuesim.indenters import Indenter
-from tissuesim.io import read_si_curve
 from tissuesim.palpation import Palpation, palpate
 from tissuesim.rheology.kernel import spring_force
 from tissuesim.scan import IDEAL_SENSOR, THESIS_SENSOR, RasterScan, remeasure, run_raster

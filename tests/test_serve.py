@@ -53,8 +53,8 @@ def test_bad_input_is_one_line_and_exit_2_with_nothing_written(work, capsys, arg
 
 
 def test_without_a_client_the_service_says_so_and_the_arm_stays(work, capsys):
-    argv = "serve --format dvrk-json --grid 2 --duration 0.1s --out s.csv --json".split()
-    assert main(argv) == 0
+    argv = "serve --format dvrk-json --grid 2 --duration 0.1s --out s.csv --plot s.png --json"
+    assert main(argv.split()) == 0
     out, err = capsys.readouterr()
     summary = strict(out)
     assert summary["outcome"] == "no client connected" and summary["counts"] == {}
@@ -62,6 +62,7 @@ def test_without_a_client_the_service_says_so_and_the_arm_stays(work, capsys):
     data = np.loadtxt(work / "s.csv", delimiter=",", skiprows=1)
     header = (work / "s.csv").read_text().splitlines()[0].split(",")
     assert np.ptp(data[:, header.index("depth_m")]) <= 1e-6  # [m] the arm never moved
+    assert (work / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def _client(script, errors):

@@ -16,8 +16,10 @@ from pathlib import Path
 import pytest
 
 import tissuesim
-from tissuesim import io
 from tissuesim.cli import main
+from tissuesim.curves import read_si_curve
+from tissuesim.outputs import Transaction
+from tissuesim.stopping import forget_temporary
 from tissuesim.sweep import LocalEngine, Outcome, RunResult, SweepFolder, Task, run_sweep, table
 from tissuesim.sweep.store import is_temporary
 
@@ -86,7 +88,7 @@ def test_every_run_is_a_row_and_a_failed_run_a_row_with_its_error(liver):
         assert r["status"] == "ok" and r["error"] is None
         # the run's full outputs sit beside the row, and agree with it
         folder = tmp / "out" / "runs" / r["task_id"]
-        curve = io.read_si_curve(folder / r["out.csv"])
+        curve = read_si_curve(folder / r["out.csv"])
         assert float(curve.f.max()) == r["out.peak_force_N"]
         assert json.loads((folder / "summary.json").read_text())["samples"] == curve.t.size
     liver = [r for r in rows if r["in.tissue"] == "beef-liver-nonlinear"]
@@ -205,6 +207,122 @@ def test_a_palpation_run_is_its_job_and_gives_the_rows_and_files_the_command_gav
 
 TIMED = ("wall_time_s", "us_per_step", "real_time_factor")
 """The palpation summary's timings of the machine."""
+
+
+# a scan and a controller design: one run as it is, one forced outside the measured range
+# (a warning), one refused by check() or when its job is built
+SCAN_JOBS = """
+command = "scan"
+outputs = ["csv", "plot"]
+[options]
+arm = "mocap"
+grid = 8
+points = "2"
+hold = "0.05s"
+noise = "off"
+[[case]]
+depth = "2mm"
+[[case]]
+depth = "1.5mm"
+rate = "100mm/s"
+force = true
+[[case]]
+depth = "1.5mm"
+rate = "100mm/s"
+"""
+CONTROL_JOBS = """
+command = "control"
+outputs = ["plot"]
+[options]
+case = "nominal"
+[[case]]
+scene = true
+[[case]]
+tissue = "beef-liver-linear"
+"""
+TELEOP_JOBS = """
+command = "teleop"
+outputs = ["csv", "plot"]
+[options]
+slave = "lumped"
+architecture = "passive"
+hold = "0.3s"
+[[case]]
+delay = "5ms"
+[[case]]
+target = "6mm"
+force = true
+[[case]]
+target = "6mm"
+"""
+
+
+@pytest.mark.parametrize(
+    "text, statuses",
+    [
+        (SCAN_JOBS, ["ok", "ok", "failed"]),
+        (CONTROL_JOBS, ["ok", "failed"]),
+        (TELEOP_JOBS, ["ok", "ok", "failed"]),
+    ],
+    ids=["scan", "control-scene", "teleop"],
+)
+def test_a_scan_control_or_teleop_run_is_its_job_and_its_summary_is_the_command_s_json(
+    text, statuses, tmp_path, monkeypatch, capsys
+):
+    """A scan, control or teleop run builds, checks and runs its job in the worker process (the
+    command line is not run: ``tissuesim.cli.main`` fails if called); its summary is what
+    the command prints with ``--json`` for the same options, and it keeps the command's
+    files, warnings and error line."""
+    from tissuesim import cli
+    from tissuesim.sweep import cli_task, load
+
+    monkeypatch.setattr("tissuesim.jobs.control.DELAY_SEARCH_MS", 3)  # the search is the cost
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    main = cli.main
+
+    def not_called(argv=None):
+        raise AssertionError(f"tissuesim.cli.main({argv}) ran: the run is not its job")
+
+    def untimed(summary: dict) -> dict:
+        flat = cli_task.flatten(summary)
+        drop = set(table.machine_columns(f"out.{k}" for k in flat))
+        return {k: v for k, v in flat.items() if f"out.{k}" not in drop}
+
+    got, errs = [], []
+    for t in load(path).tasks:
+        folder, twin = tmp_path / "job" / t.id, tmp_path / "command" / t.id
+        folder.mkdir(parents=True)
+        twin.mkdir(parents=True)
+        with monkeypatch.context() as m:
+            m.setattr(cli, "main", not_called)
+            result = cli_task.run(t, folder)
+        files = {p.name: p.read_bytes() for p in folder.iterdir()}
+        capsys.readouterr()
+        out = [a.replace(cli_task.FOLDER, str(twin)) for a in t.payload["out"]]
+        code = main([*t.payload["argv"], *out])
+        printed = capsys.readouterr()
+        got.append(result.status)
+        errs.append(files.pop("stderr.txt", b"").decode())
+        assert errs[-1] == printed.err
+        if result.status != "ok":
+            assert code == 2 and printed.err.endswith(f": error: {result.error}\n")
+            assert not files and not any(twin.iterdir())
+            continue
+        assert code == 0
+        summary = json.loads(files.pop("summary.json").decode().replace(f"{folder}/", ""))
+        assert untimed(summary) == untimed(json.loads(printed.out.replace(f"{twin}/", "")))
+        assert result.outputs == cli_task.flatten(summary)
+        assert sorted(files) == sorted(p.name for p in twin.iterdir())
+        for name, data in files.items():
+            if name.endswith(".png"):
+                assert data[:8] == b"\x89PNG\r\n\x1a\n"
+            else:  # the map CSV: the same simulation, the same bytes
+                assert data == (twin / name).read_bytes(), name
+    assert got == statuses
+    if text is not CONTROL_JOBS:  # the forced run's warning, the refused one's error line
+        assert "warning" in errs[1] and "--force" in errs[1] and "use --force" in errs[2]
 
 
 def test_a_killed_sweep_restarted_runs_only_the_missing_rows(tmp_path):
@@ -390,8 +508,8 @@ def test_a_resumed_sweep_removes_the_temporaries_a_killed_one_left(tmp_path):
     left = []
     for dest in (run / "row.json", run / "square.txt", folder.table, folder.runs / "x" / "y.csv"):
         dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = io.Transaction().reserve(dest)
-        io._TEMPORARIES.discard(tmp)  # forgotten: nobody will clean it up in this process
+        tmp = Transaction().reserve(dest)
+        forget_temporary(tmp)  # forgotten: nobody will clean it up in this process
         tmp.write_text("half")
         left.append(tmp)
     assert all(is_temporary(p) for p in left)
@@ -410,8 +528,8 @@ def test_a_second_sweep_in_a_running_sweep_s_folder_is_refused(tmp_path, capsys)
     the first's temporaries, which are not stale, stay."""
     folder = SweepFolder(tmp_path / "out")
     with folder.lock():
-        live = io.Transaction().reserve(tmp_path / "out" / "table.parquet")
-        io._TEMPORARIES.discard(live)  # the other sweep's: this process does not own it
+        live = Transaction().reserve(tmp_path / "out" / "table.parquet")
+        forget_temporary(live)  # the other sweep's: this process does not own it
         code, _ = sweep(tmp_path, SIMULATE)
         assert live.exists()
     err = capsys.readouterr().err

@@ -177,6 +177,14 @@ def test_flags_are_written_only_when_true_and_unkept_outputs_are_off(tmp_path):
     assert "--no-plot" in out and out[out.index("--rerun") + 1] == "off"
 
 
+def test_a_scan_s_trace_is_an_output_the_sweep_names_per_run(tmp_path):
+    kept = spec(tmp_path, 'command = "scan"\noutputs = ["trace"]\n[grid]\npoints = ["2", "3"]\n')
+    traces = [t.payload["out"][t.payload["out"].index("--trace") + 1] for t in kept.tasks]
+    assert traces == ["{folder}/scan-trace.csv"] * 2  # {folder}: each run's own
+    unkept = spec(tmp_path, 'command = "scan"\noutputs = []\n', "u.toml")
+    assert "--trace" not in unkept.tasks[0].payload["out"]
+
+
 def test_a_command_with_a_seed_option_gets_each_runs_seed(tmp_path):
     s = spec(
         tmp_path,
@@ -214,6 +222,9 @@ def test_a_command_with_a_seed_option_gets_each_runs_seed(tmp_path):
         ('command = "simulate"\ngrids = 1', "unknown key 'grids'"),
         ('command = "simulate"\noutputs = ["video"]', "unknown output 'video'"),
         ('command = "fit"\n[options]\ncurve = "c.csv"', "writes no CSV"),
+        ('command = "scan"\n[options]\ntrace = "t.csv"', "set by the sweep"),
+        ('command = "palpate"\noutputs = ["trace"]', "writes no trace"),
+        ('command = "teleop"\n[options]\nstudy = "phase1"', "one row per simulated trial"),
         ('command = "simulate"\nseed = -1', "seed"),
         ("command = [", "not valid TOML"),
     ],

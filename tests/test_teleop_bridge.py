@@ -18,17 +18,8 @@ from tissuesim import library
 from tissuesim.arm.psm import DH_TABLE
 from tissuesim.drivers.teleop import CRTKDriver
 from tissuesim.session import Session
-from tissuesim.teleop.bridge import (
-    REASONS,
-    RESYNC,
-    SEQ_WINDOW,
-    Bridge,
-    BridgeClient,
-    BridgeLimits,
-    PSMBridge,
-    UDPMaster,
-    seq_ahead,
-)
+from tissuesim.teleop.bridge import REASONS, Bridge, BridgeLimits
+from tissuesim.teleop.bridge_client import BridgeClient
 from tissuesim.teleop.experiment import Setup, scene_spec
 from tissuesim.teleop.limits import WORKSPACE_BOX, SlaveLimits
 from tissuesim.teleop.loop import run_lumped
@@ -41,6 +32,9 @@ from tissuesim.teleop.packets import (
     decode_state,
     encode_command,
 )
+from tissuesim.teleop.psm_service import PSMBridge
+from tissuesim.teleop.sequence import RESYNC, SEQ_WINDOW, seq_ahead
+from tissuesim.teleop.udp_master import UDPMaster
 
 LIVER = library.get("beef-liver-nonlinear").model_params()
 JOIN = 20.0  # [s] longest wait for a client thread

@@ -9,7 +9,7 @@ import pytest
 
 from tissuesim.cli import main
 from tissuesim.teleop import bridge as bridge_module
-from tissuesim.teleop.bridge import BridgeClient
+from tissuesim.teleop.bridge_client import BridgeClient
 
 JOIN = 30.0  # [s] longest wait for a client thread (generous: a loaded machine)
 UDP_RUN = "teleop --operator udp --slave lumped --duration {seconds} --out u.csv --no-plot --json"

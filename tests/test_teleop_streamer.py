@@ -24,7 +24,8 @@ from test_teleop_bridge import (
 )
 
 from tissuesim.drivers.teleop import CRTKDriver
-from tissuesim.teleop.bridge import Bridge, BridgeLimits, PSMBridge
+from tissuesim.teleop.bridge import Bridge, BridgeLimits
+from tissuesim.teleop.psm_service import PSMBridge
 from tissuesim.teleop.streamer import DvrkJson
 
 READS = {"measured_js", "setpoint_js", "measured_cp", "measured_cf", "operating_state"}

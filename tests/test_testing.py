@@ -7,7 +7,8 @@ Measured data: the Ecoflex 00-30 and 00-10 specimens of tests/data/ecoflex-speci
 import numpy as np
 import pytest
 
-from tissuesim import fit, io, library, testing
+from tissuesim import fit, library, testing
+from tissuesim.curves import Curve
 from tissuesim.errors import DataFileError, LibraryError, ParameterError
 from tissuesim.protocols import History
 from tissuesim.simulate import simulate
@@ -80,7 +81,7 @@ def test_the_same_grade_is_close_and_the_other_is_not(ef30):
 
 def test_arrays_and_curves_on_other_grids_are_accepted():
     t = np.linspace(0.0, 2.0, 21)
-    meas = io.Curve(t=t, x=1e-3 * t, f=t**2, source="m")
+    meas = Curve(t=t, x=1e-3 * t, f=t**2, source="m")
     sim = 1.1 * meas.f  # 10 % high everywhere: errors known in closed form
     cmp = testing.assert_force_curve_close(sim, meas, rmse=0.1)
     assert cmp.max_fraction == pytest.approx(0.1, rel=1e-12)  # at the peak, t = 2 s
@@ -90,9 +91,7 @@ def test_arrays_and_curves_on_other_grids_are_accepted():
     with pytest.raises(AssertionError, match=r"at sample 20 \(measured"):  # no times given
         testing.assert_force_curve_close(sim, meas.f, rmse=0.01)
     # a simulation on a finer grid is read at the measured times (the line t**2 between)
-    fine = io.Curve(
-        t=np.linspace(0.0, 2.0, 201), x=np.zeros(201), f=1.1 * np.linspace(0, 2, 201) ** 2
-    )
+    fine = Curve(t=np.linspace(0.0, 2.0, 201), x=np.zeros(201), f=1.1 * np.linspace(0, 2, 201) ** 2)
     cmp = testing.assert_force_curve_close(fine, meas, rmse=0.11)
     assert cmp.max_fraction == pytest.approx(0.1, rel=1e-12)
     with pytest.raises(ParameterError, match="at least one"):
@@ -100,7 +99,7 @@ def test_arrays_and_curves_on_other_grids_are_accepted():
     with pytest.raises(ParameterError, match="20 forces against 21"):
         testing.assert_force_curve_close(sim[1:], meas.f, rmse=0.1)
     with pytest.raises(ParameterError, match="do not span"):
-        testing.assert_force_curve_close(io.Curve(t[:5], t[:5], t[:5]), meas, rmse=0.1)
+        testing.assert_force_curve_close(Curve(t[:5], t[:5], t[:5]), meas, rmse=0.1)
 
 
 def test_an_area_applies_to_specific_entries_and_must_match_a_lumped_one():

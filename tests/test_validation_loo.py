@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tissuesim import fit, io
+from tissuesim import fit
+from tissuesim.curves import Curve, read_curve
 from tissuesim.errors import ParameterError
 from tissuesim.fit.validation import leave_one_out, predict
-from tissuesim.io import Curve
 from tissuesim.rheology import NonlinearWiechert
 
 DATA = Path(__file__).parent / "data" / "synthetic-multirate"
@@ -20,7 +20,7 @@ def thinned(rate: int, every: int = 10) -> tuple[Curve, np.ndarray]:
     """Every 10th sample, plus the end of the ramp (so the depth history stays exact),
     and the noise-free truth there."""
     path = DATA / f"ramp-hold-{rate}mm-min.csv"
-    c = io.read_curve(path)
+    c = read_curve(path)
     truth = np.loadtxt(path, delimiter=",", skiprows=1)[:, 3]
     end, _ = fit.loading_end(c.x, c.t)
     keep = np.zeros(c.t.size, bool)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from tissuesim.errors import LibraryError, TissueSimError
-from tissuesim.io import atomic_path, check_folder
+from tissuesim.outputs import atomic_path, check_folder
 from tissuesim.protocols import History, cycles, from_samples, ideal_step, ramp_hold
 from tissuesim.rheology import ModelParams, Network, model_class
 from tissuesim.simulate import simulate_batch_or_nan
@@ -443,15 +443,16 @@ class ProtocolRun:
 def run_protocols(entry_list: list[Entry], dt: float = CHECK_DT) -> list[ProtocolRun]:
     """Simulate every entry under each of its own protocols at ``dt`` [s].
 
-    Entries of one model run together (one vectorised element per entry and
-    protocol) on a common grid; each element follows its own protocol and is
+    Entries of one model and number of branches run together (one vectorised element
+    per entry and protocol) on a common grid; each element follows its own protocol and is
     held at its last depth after it ends (those samples are dropped).
     """
-    groups: dict[str, list[tuple[Entry, History, ModelParams]]] = {}
+    groups: dict[tuple[str, int], list[tuple[Entry, History, ModelParams]]] = {}
     for e in entry_list:
         params = e.model_params()
+        branches = params.network().nb  # a model's entries may differ (e.g. a spectrum's grid)
         for h in e.histories(dt):
-            groups.setdefault(e.model, []).append((e, h, params))
+            groups.setdefault((e.model, branches), []).append((e, h, params))
     runs = []
     for group in groups.values():
         t_end = max(h.t[-1] for _, h, _ in group)

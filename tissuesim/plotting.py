@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tissuesim.io import atomic_path
+from tissuesim.outputs import atomic_path
 
 
 def _figure(layout="constrained", **kw):
@@ -197,4 +197,83 @@ def plot_stiffness_map(path, m, det, truth=None, patch=None, title: str = "") ->
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_title(title or ("inclusion detected" if det.found else "no inclusion detected"))
+    _save(fig, path)
+
+
+def plot_service(
+    path: str | Path, t: np.ndarray, depth: np.ndarray, force: np.ndarray, title: str
+) -> None:
+    """A served session (``tissuesim serve``): the contact point's depth and the tool force
+    against time, written atomically.
+
+    Args:
+        t: times [s]; depth: contact-point depths [m]; force: tool forces [N].
+    """
+    fig = _figure(figsize=(9, 6))
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.plot(t, 1e3 * np.asarray(depth))
+    top.set_ylabel("contact-point depth [mm]")
+    bottom.plot(t, force)
+    bottom.set_ylabel("tool force [N]")
+    bottom.set_xlabel("time [s]")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_teleoperation(
+    path: str | Path, trace, depth_scale: float, force_scale: float, title: str = ""
+) -> None:
+    """A teleoperated palpation (:class:`tissuesim.teleop.loop.Trace`: times [s], SI
+    series): the slave's depth against the master's scaled-down travel [mm], the master's
+    force scaled down against the slave's [N], and the network's energy [mJ]."""
+    s, t = trace.series, trace.t
+    fig = _figure(figsize=(9, 8))
+    top, mid, bottom = fig.subplots(3, 1, sharex=True)
+    top.plot(
+        t,
+        1e3 * s["slave_target_m"],
+        "k--",
+        lw=0.8,
+        label=f"master travel / {depth_scale:g} (target)",
+    )
+    top.plot(t, 1e3 * s["slave_depth_m"], label="slave depth")
+    top.set_ylabel("depth [mm]")
+    mid.plot(t, s["master_force_N"] / force_scale, label=f"master force / {force_scale:g}")
+    mid.plot(t, s["slave_force_N"], lw=0.8, label="slave F/T force")
+    mid.set_ylabel("force [N] (slave scale)")
+    bottom.plot(t, 1e3 * trace.network_energy, label="network energy")
+    bottom.axhline(0.0, color="k", lw=0.5)
+    bottom.set_ylabel("energy [mJ]")
+    bottom.set_xlabel("time [s]")
+    for ax in (top, mid, bottom):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right")
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_study(path: str | Path, results: list) -> None:
+    """The simulated matching study's confusion shares, one heat map per phase
+    (:class:`tissuesim.teleop.study.PhaseResult`), each cell's share in %."""
+    fig = _figure(figsize=(5 * len(results), 4.5))
+    axes = fig.subplots(1, len(results), squeeze=False)
+    for ax, r in zip(axes[0], results, strict=True):
+        im = ax.imshow(r.shares, vmin=0, vmax=1, cmap="viridis")
+        ticks = np.arange(len(r.labels))
+        ax.set_xticks(ticks, r.labels)
+        ax.set_yticks(ticks, r.labels)
+        ax.set_xlabel("model chosen")
+        ax.set_ylabel("real sample")
+        ax.set_title(f"{r.phase.name}: x{r.config.force_scale or r.phase.force_scale:g} force")
+        for i in ticks:
+            for j in ticks:
+                share = r.shares[i, j]
+                color = "w" if share < 0.5 else "k"
+                ax.text(
+                    j, i, f"{100 * share:.0f}", ha="center", va="center", color=color, fontsize=8
+                )
+        fig.colorbar(im, ax=ax, shrink=0.8)
     _save(fig, path)

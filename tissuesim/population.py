@@ -162,11 +162,13 @@ def tasks(raw: dict, folder: Path, seed: int) -> tuple[list[Task], tuple[str, ..
 def run_fit(task: Task, folder: Path) -> RunResult:
     """Fit one specimen or one pooled material (worker side); the fit's summary and each
     curve's measured and fitted force are written to ``folder``."""
-    from tissuesim import fit, io
+    from tissuesim import fit
+    from tissuesim.curves import read_curve
+    from tissuesim.outputs import write_csv
 
     inp = task.inputs
     base = Path(task.cwd)
-    measured = [io.read_curve(base / c) for c in inp["curves"]]
+    measured = [read_curve(base / c) for c in inp["curves"]]
     curves = [
         fit.prepare(m, inp["ideal_step"], name=Path(c).name)
         for m, c in zip(measured, inp["curves"], strict=True)
@@ -183,7 +185,7 @@ def run_fit(task: Task, folder: Path) -> RunResult:
     summary = {**r.summary(), "specimen_of_curve": owners}
     (folder / "fit.json").write_text(json.dumps(summary, indent=2) + "\n")
     for j, (c, f) in enumerate(zip(curves, r.forces, strict=True)):
-        io.write_csv(folder / f"curve-{j}.csv", {"time_s": c.t, "measured_N": c.f, "fitted_N": f})
+        write_csv(folder / f"curve-{j}.csv", {"time_s": c.t, "measured_N": c.f, "fitted_N": f})
     by_specimen: dict[str, list[float]] = {}
     for owner, c in zip(owners, r.curves, strict=True):
         by_specimen.setdefault(owner, []).append(c.rmse_fraction_of_peak)

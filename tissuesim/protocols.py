@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tissuesim.curves import read_si_curve
 from tissuesim.errors import ProtocolError
 
 
@@ -160,8 +161,6 @@ def from_file(path: str | Path) -> History:
         DataFileError: unreadable, missing columns, non-numeric values.
         ProtocolError: NaN, non-monotonic time.
     """
-    from tissuesim.io import read_si_curve  # io depends on protocols' checks, not vice versa
-
     curve = read_si_curve(path, require_force=False)
     return from_samples(
         curve.t - curve.t[0],

@@ -33,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tissuesim import io
 from tissuesim.errors import DataFileError
+from tissuesim.outputs import Transaction, is_stream
+from tissuesim.stopping import Interrupted, clear_stop
 
 FRAMES_PER_SECOND = 30.0
 TARGETS = "save:FILE.rrd, spawn, serve or off"
@@ -72,7 +73,7 @@ def parse_target(text: str | None, default_path: Path) -> Target:
         return Target(text)
     if text.startswith("save:") and len(text) > 5:
         path = Path(text[5:])
-        if path.suffix.lower() != ".rrd" and not io.is_stream(path):
+        if path.suffix.lower() != ".rrd" and not is_stream(path):
             raise DataFileError(f"{path}: a rerun recording must end in .rrd")
         return Target("save", path)
     raise DataFileError(f"--rerun: expected {TARGETS}, got {text!r}")
@@ -98,18 +99,18 @@ class Recorder:
     """One rerun recording; use as a context manager around the logging calls.
 
     A saved recording goes to a temporary file: with ``outputs`` (an
-    :class:`io.Transaction`) it is committed with the command's other outputs,
+    :class:`Transaction`) it is committed with the command's other outputs,
     else it is moved into place when the context exits without an error. On
     any error (or interrupt) the temporary file is deleted.
     """
 
     def __init__(
-        self, target: Target, name: str, metadata: dict, outputs: io.Transaction | None = None
+        self, target: Target, name: str, metadata: dict, outputs: Transaction | None = None
     ):
         self.target, self.name, self.metadata = target, name, metadata
         self.rec = None
         self._outputs = outputs
-        self._own: io.Transaction | None = None
+        self._own: Transaction | None = None
         self._logged = (0, 0)  # palpation samples and surface frames already sent
         self._depth_scale = 0.0
         self._poser: _Poser | None = None
@@ -131,7 +132,7 @@ class Recorder:
         self.rec = rr.RecordingStream(f"tissuesim-{self.name}")
         if self.target.mode == "save":
             if self._outputs is None:
-                self._own = io.Transaction()
+                self._own = Transaction()
             self.rec.save((self._outputs or self._own).reserve(self.target.path))
         elif self.target.mode == "spawn":
             try:
@@ -154,8 +155,8 @@ class Recorder:
             if self.target.mode == "serve" and exc is None and sys.stdin.isatty():
                 try:
                     input("rerun: press Enter to stop serving ")
-                except (EOFError, KeyboardInterrupt, io.Interrupted):
-                    io.clear_stop()  # Ctrl-C here only ends serving
+                except (EOFError, KeyboardInterrupt, Interrupted):
+                    clear_stop()  # Ctrl-C here only ends serving
         finally:
             self.rec.disconnect()  # closes the file before it is moved or deleted
             if self._own is not None:

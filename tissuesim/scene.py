@@ -182,7 +182,7 @@ class Scene:
 
     def export(self, path: str | Path) -> Path:
         """Write the composed MJCF and its assets into ``path``'s folder, atomically."""
-        from tissuesim.io import atomic_path
+        from tissuesim.outputs import atomic_path
 
         path = Path(path)
         assets = self.root.get_assets()

@@ -13,8 +13,12 @@ and the sensors at the same configuration.
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 
 @dataclass(frozen=True)
@@ -39,11 +43,11 @@ class Sensor(ABC):
 
     columns: tuple[Column, ...] = ()
 
-    def start(self, session) -> None:  # noqa: B027 - optional hook
+    def start(self, session: "Session") -> None:  # noqa: B027 - optional hook
         """Called once at rest before the first step (e.g. to tare)."""
 
     @abstractmethod
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         """Write this step's values into ``out`` (its slice of the row)."""
 
 
@@ -52,10 +56,10 @@ class ContactDepth(Sensor):
 
     columns = (Column("depth_m", "m", "depth/contact_point", "contact-point depth"),)
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         self._p = session.data.site_xpos[session.tcp]
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[0] = -self._p[2]
 
 
@@ -64,7 +68,7 @@ class TissueReaction(Sensor):
 
     columns = (Column("force_N", "N", "forces/tissue_reaction", "tissue reaction"),)
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[0] = session.tissue.reaction
 
 
@@ -74,7 +78,7 @@ class ContactForce(Sensor):
 
     columns = (Column("contact_force_N", "N", "forces/contact", "indenter contact force"),)
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[0] = session.tissue.contact_force
 
 
@@ -83,7 +87,7 @@ class ArmForce(Sensor):
 
     columns = (Column("arm_force_N", "N", "forces/arm_side", "F/T sensor force (tared)"),)
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[0] = session.tool_force
 
 
@@ -92,10 +96,10 @@ class TipPosition(Sensor):
 
     columns = tuple(Column(f"tip_{a}_m", "m", f"tip/{a}", f"contact point {a}") for a in "xyz")
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         self._p = session.data.site_xpos[session.tcp]
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[:] = self._p
 
 
@@ -104,7 +108,7 @@ class DeepestNode(Sensor):
 
     columns = (Column("max_node_depth_m", "m", "depth/deepest_node", "deepest node"),)
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[0] = session.tissue.deepest
 
 
@@ -114,7 +118,7 @@ class LayerStrain(Sensor):
 
     columns = (Column("max_strain", "1", "tissue/max_strain", "largest equivalent strain"),)
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[0] = session.tissue.max_strain
 
 
@@ -132,11 +136,11 @@ class CentreBranches(Sensor):
             for j in range(nb)
         )
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         i = session.scene.spec.grid.centre_node()
         self._f = session.tissue.elements.branch_forces[:, i]
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[:] = self._f
 
 
@@ -150,12 +154,12 @@ class Joints(Sensor):
             for n, u in zip(names, units, strict=True)
         )
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         m = session.model
         adr = np.array([m.joint(n).qposadr[0] for n in self.names])
         contiguous = np.array_equal(adr, np.arange(adr[0], adr[0] + adr.size))
         self._q = session.data.qpos[adr[0] : adr[0] + adr.size] if contiguous else None
         self._adr = adr
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         out[:] = self._q if self._q is not None else session.data.qpos[self._adr]

@@ -6,7 +6,7 @@ fitting benchmark.
 
 import numpy as np
 
-from tissuesim.io import Curve
+from tissuesim.curves import Curve
 from tissuesim.protocols import History
 from tissuesim.rheology import ModelParams
 from tissuesim.simulate import simulate

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tissuesim import io
+from tissuesim.curves import Curve, read_curve
 from tissuesim.errors import DataFileError, LibraryError, ParameterError
 from tissuesim.library import Entry
 from tissuesim.paths import PACKAGE_PATH
@@ -249,7 +249,7 @@ def _mm2(area: float) -> str:
 
 def compare_curve(
     tissue: Entry | ModelParams | str,
-    curve: io.Curve | str | Path,
+    curve: Curve | str | Path,
     area: float | None = None,
     force: bool = False,
 ) -> CurveComparison:
@@ -258,8 +258,8 @@ def compare_curve(
     Args:
         tissue: a library entry (or its name) or lumped parameters; see
             :func:`lumped_params` for how ``area`` [m^2] applies.
-        curve: a measured curve (:class:`tissuesim.io.Curve` with forces) or a file
-            :func:`tissuesim.io.read_curve` reads (SI CSV or testing-machine export).
+        curve: a measured curve (:class:`tissuesim.curves.Curve` with forces) or a file
+            :func:`tissuesim.curves.read_curve` reads (SI CSV or testing-machine export).
         force: accept an entry marked unusable (given by name).
 
     Returns:
@@ -281,8 +281,8 @@ def compare_curve(
 
         tissue = library.get(tissue, force=force)
     params, name, face = lumped_params(tissue, area)
-    if not isinstance(curve, io.Curve):
-        curve = io.read_curve(curve)
+    if not isinstance(curve, Curve):
+        curve = read_curve(curve)
     fc = prepare(curve, name=Path(curve.source).name if curve.source else "measured")
     simulated = predict(params, fc)
     outside: tuple[str, ...] = ()
@@ -335,7 +335,7 @@ def assert_force_curve_close(
     """Assert that a simulated force curve is close to a measured one.
 
     ``simulated`` and ``measured`` are arrays of forces [N] or curve objects (a
-    :class:`tissuesim.io.Curve`, a :class:`tissuesim.simulate.Response`, a
+    :class:`tissuesim.curves.Curve`, a :class:`tissuesim.simulate.Response`, a
     :class:`CurveComparison`); times and depths come from whichever carries them. When
     both carry times on different grids, the simulated force is interpolated (linearly)
     at the measured times, which its times must span; the clocks must be the same
@@ -419,7 +419,7 @@ def measured_curve_names() -> list[str]:
     )
 
 
-def measured_curve(name: str) -> io.Curve:
+def measured_curve(name: str) -> Curve:
     """A shipped measured curve by name (``folder/stem``, see :func:`measured_curve_names`;
     the folder's SOURCE.md says where it comes from and its licence), SI.
 
@@ -435,7 +435,7 @@ def measured_curve(name: str) -> io.Curve:
     stem = name.removesuffix(".csv")
     if stem not in names:
         raise DataFileError(f"unknown measured curve {name!r} (known: {', '.join(names)})")
-    return io.read_curve(MEASURED_PATH / f"{stem}.csv")
+    return read_curve(MEASURED_PATH / f"{stem}.csv")
 
 
 __all__ = [

@@ -12,7 +12,7 @@ from tissuesim import testing
 
 @pytest.fixture
 def measured_curve():
-    """A factory of the shipped measured curves, SI (:class:`tissuesim.io.Curve`):
+    """A factory of the shipped measured curves, SI (:class:`tissuesim.curves.Curve`):
     ``measured_curve("ecoflex-specimens/EF30_0T_A2")``; the names are
     :func:`tissuesim.testing.measured_curve_names`, and each folder's SOURCE.md says where
     its curves come from and under which licence."""

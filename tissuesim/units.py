@@ -116,3 +116,11 @@ def parse_quantity(text: str, dimension: str, name: str = "quantity") -> float:
 def si_unit(dimension: str) -> str:
     """The SI unit name used in files and JSON for ``dimension``."""
     return _SI_NAME[dimension]
+
+
+def parameter_unit(name: str, per_area: bool = False) -> str:
+    """SI unit of a model parameter for people to read, e.g. ``N/m``, ``Ns/m``, ``1/m``;
+    ``per_area``: of its specific value (Eq. 4.10), e.g. ``N/m/m^2`` (as 'tissuesim
+    tissues' writes it)."""
+    unit = si_unit(parameter_dimension(name))
+    return unit + "/m^2" if per_area else unit

@@ -19,7 +19,7 @@ from tissuesim.active.press import Presser, PressSetup, travel_time
 from tissuesim.active.score import score
 from tissuesim.active.strategies import make_strategy
 from tissuesim.errors import TissueSimError
-from tissuesim.io import check_stop
+from tissuesim.stopping import check_stop
 
 
 def run_one(

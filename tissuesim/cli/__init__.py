@@ -72,19 +72,19 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 @contextlib.contextmanager
 def _signals_stop_the_run():
     """SIGINT and SIGTERM stop the run cleanly while a command runs (main thread only):
-    they raise :class:`tissuesim.io.Interrupted`, which discards every output."""
-    from tissuesim import io
+    they raise :class:`tissuesim.stopping.Interrupted`, which discards every output."""
+    from tissuesim.stopping import Interrupted, clear_stop, stop
 
-    io.clear_stop()
+    clear_stop()
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
-        io.stop(signum)
+        stop(signum)
 
     def unraisable(info, default=sys.unraisablehook):
-        if not isinstance(info.exc_value, io.Interrupted):  # reported, then re-raised at commit
+        if not isinstance(info.exc_value, Interrupted):  # reported, then re-raised at commit
             default(info)
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -98,7 +98,7 @@ def _signals_stop_the_run():
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tissuesim import io
+    from tissuesim.stopping import Interrupted, clear_stop, remove_temporaries, stop_signal
 
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
@@ -117,15 +117,15 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except (KeyboardInterrupt, io.Interrupted):
-        if io.stop_signal() == signal.SIGTERM:
+    except (KeyboardInterrupt, Interrupted):
+        if stop_signal() == signal.SIGTERM:
             print(f"tissuesim {args.command}: terminated", file=sys.stderr)
             return 128 + signal.SIGTERM
         print(f"tissuesim {args.command}: interrupted", file=sys.stderr)
         return 128 + signal.SIGINT
     finally:
-        io.remove_temporaries()
-        io.clear_stop()
+        remove_temporaries()
+        clear_stop()
 
 
 if __name__ == "__main__":

@@ -60,10 +60,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from tissuesim import io
     from tissuesim.active import run_bench
     from tissuesim.active.phantoms import phantoms
     from tissuesim.active.strategies import STRATEGIES
+    from tissuesim.outputs import check_output, dumps_json
     from tissuesim.sweep import table
 
     names = args.strategy or list(STRATEGIES)
@@ -75,7 +75,7 @@ def run(args) -> int:
     if args.budget is not None and args.budget < 2:
         raise OptionError(f"--budget must be >= 2 presses, got {args.budget}")
     chosen = phantoms(args.phantoms)
-    out = io.check_output(Path(args.out), (".parquet",))
+    out = check_output(Path(args.out), (".parquet",))
 
     def progress(row) -> None:
         print(
@@ -93,7 +93,7 @@ def run(args) -> int:
     }
     table.write(out, rows, meta)
     if args.json:
-        print(io.dumps_json(rows))
+        print(dumps_json(rows))
     else:
         print(json.dumps({"runs": len(rows), "out": str(out)}))
     return 0

@@ -6,9 +6,13 @@ Exit codes: 0 within every bound given, 1 when one is exceeded, 2 on bad input.
 import math
 import sys
 
-from tissuesim import io, library, rerun_log
-from tissuesim.cli import common
+from tissuesim import library, rerun_log
+from tissuesim.cli import output_options
+from tissuesim.curves import read_curve
 from tissuesim.errors import ParameterError
+from tissuesim.jobs.protocol import Protocol
+from tissuesim.jobs.validity import check_range
+from tissuesim.outputs import dumps_json, write_csv
 from tissuesim.units import parse_quantity
 
 EXCEEDED = 1
@@ -53,7 +57,7 @@ def add_parser(sub) -> None:
         help="compare a tissue marked unusable, or on a curve outside its measured range (a "
         "warning says so; default off)",
     )
-    common.add_output_args(
+    output_options.add_output_args(
         p,
         "compare",
         csv="time_s,depth_m,measured_N,simulated_N,residual_N",
@@ -94,15 +98,15 @@ def run(args) -> int:
         raise ParameterError("area", f"must be > 0, got {args.area}")
     entry = library.get(args.tissue, force=args.force)
     testing.lumped_params(entry, area)  # an area that does not fit fails before any work
-    outs = common.outputs(args, inputs=(args.curve,))
-    curve = io.read_curve(args.curve)
-    proto = common.Protocol("file", file=args.curve)
+    outs = output_options.outputs(args, inputs=(args.curve,))
+    curve = read_curve(args.curve)
+    proto = Protocol("file", file=args.curve)
     thickness = entry.validity.thickness_m if entry.validity else None
     depth = float(curve.x.max())
-    warning = common.check_range("compare", entry, proto, depth, args.force, thickness)
+    warning = check_range("compare", entry, proto, depth, args.force, thickness)
 
     with outs.session() as tx:
-        common.warn(warning)
+        output_options.warn(warning)
         cmp = testing.compare_curve(entry, curve, area)
         columns = {
             "time_s": cmp.t,
@@ -112,7 +116,7 @@ def run(args) -> int:
             "residual_N": cmp.residual,
         }
         if outs.csv is not None:
-            io.write_csv(tx.reserve(outs.csv), columns)
+            write_csv(tx.reserve(outs.csv), columns)
         meta = {"tissue": entry.name, "curve": args.curve, "params (SI)": cmp.params.as_dict()}
         with rerun_log.Recorder(outs.rerun, "compare", meta, tx) as log:
             log.scalars(
@@ -144,7 +148,7 @@ def run(args) -> int:
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
     }
     if args.json:
-        print(io.dumps_json(summary))
+        print(dumps_json(summary))
     else:
         verdict = "" if not (args.rmse or args.max) else (" FAILED" if failed else " passed")
         print(f"{entry.name} on {cmp.name}{verdict}: {cmp.describe()}")

@@ -1,10 +1,17 @@
-"""``tissuesim control``: design the TP/LMI force controller and run grasp-hold-release cases."""
+"""``tissuesim control``: design the TP/LMI force controller and run grasp-hold-release cases.
+
+The rules are the job's (:class:`tissuesim.jobs.control.ForceControlJob`, with or without
+``--scene``). :func:`prepare` (build and check) and :func:`execute` (run and write) are the
+command without its printing: a sweep runs them too (:mod:`tissuesim.sweep.cli_task`).
+"""
+
+from dataclasses import dataclass
 
 from tissuesim import rerun_log
-from tissuesim.cli import common
+from tissuesim.cli import output_options
 from tissuesim.control import closed_loop
-from tissuesim.io import dumps_json
-from tissuesim.jobs.control import DELAY_SEARCH_MS
+from tissuesim.jobs.control import DELAY_SEARCH_MS, ForceControlJob
+from tissuesim.outputs import dumps_json
 
 
 def add_parser(sub) -> None:
@@ -41,17 +48,38 @@ def add_parser(sub) -> None:
         help="also drive the MuJoCo scene (PSM and kinematic indenter, flat punch, "
         "8 x 8 grid of the specific set; default off)",
     )
-    common.add_output_args(p, "control", json_what="the report")
+    output_options.add_output_args(p, "control", json_what="the report")
     p.set_defaults(run=run)
 
 
-def run(args) -> int:
-    from tissuesim.jobs.control import ForceControlJob
+@dataclass(frozen=True)
+class Prepared:
+    """A controller design ready to run: the job, its checked outputs and the warnings
+    of its run."""
 
-    outs = common.outputs(args)
-    job = ForceControlJob(args.tissue, args.case, args.design, args.scene)
+    job: ForceControlJob
+    outputs: output_options.Outputs
+    warnings: list[str]
+
+
+def prepare(args) -> Prepared:
+    """The job the options describe, checked with its outputs before any work:
+    every refusal is raised here (one :class:`~tissuesim.errors.TissueSimError`)."""
+    outs = output_options.outputs(args)
+    built = ForceControlJob(args.tissue, args.case, args.design, args.scene)
+    return Prepared(built, outs, built.check())
+
+
+def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict:
+    """Run a design from :func:`prepare` inside its output transaction and write its
+    outputs (plot, recording); its report (what ``--json`` prints). ``warn`` takes each
+    warning line (default: stderr); ``progress`` is taken as the other jobs' and unused
+    (the design and its closed loops report none)."""
+    outs = prepared.outputs
     with outs.session() as tx:
-        result = job.run()
+        for line in prepared.warnings:
+            warn(line)
+        result = prepared.job.run()
         runs = result.runs + result.scene_runs
         with rerun_log.Recorder(outs.rerun, "control", result.metadata(), tx) as log:
             for r in runs:
@@ -67,27 +95,31 @@ def run(args) -> int:
             from tissuesim.plotting import plot_force_control
 
             plot_force_control(tx.reserve(outs.plot), runs)
-    report, margin = result.summary(), result.margin
+    return result.summary()
+
+
+def run(args) -> int:
+    report = execute(prepare(args))
     if args.json:
         print(dumps_json(report))
-    else:
-        rho = report["max_closed_loop_spectral_radius_on_grid"]
-        print(f"gains {report['gains']}, largest closed-loop spectral radius {rho:.4f}")
-        for r in runs:
-            m = r.metrics
-            if m["stable"]:
-                print(
-                    f"  {r.case}: max error {1e3 * m['max_error_N']:.3g} mN "
-                    f"({1e3 * m['max_error_without_spikes_N']:.3g} mN without spikes), "
-                    f"{100 * m['within_5mN']:.1f} % within 5 mN" + _steady(m)
-                )
-            else:
-                print(f"  {r.case}: unstable")
-        print(
-            f"  delay margin: {margin} ms (unstable at {margin + 1} ms)"
-            if margin is not None
-            else f"  delay margin: above {DELAY_SEARCH_MS} ms (the largest searched)"
-        )
+        return 0
+    rho = report["max_closed_loop_spectral_radius_on_grid"]
+    print(f"gains {report['gains']}, largest closed-loop spectral radius {rho:.4f}")
+    for case, m in {**report["cases"], **report["scene"]}.items():  # the runs, in order
+        if m["stable"]:
+            print(
+                f"  {case}: max error {1e3 * m['max_error_N']:.3g} mN "
+                f"({1e3 * m['max_error_without_spikes_N']:.3g} mN without spikes), "
+                f"{100 * m['within_5mN']:.1f} % within 5 mN" + _steady(m)
+            )
+        else:
+            print(f"  {case}: unstable")
+    margin = report["delay_margin_ms"]
+    print(
+        f"  delay margin: {margin['lower_bound']} ms (unstable at {margin['upper_bound']} ms)"
+        if "upper_bound" in margin
+        else f"  delay margin: above {margin['searched_up_to']} ms (the largest searched)"
+    )
     return 0
 
 

@@ -6,12 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from tissuesim import io, library, rerun_log
-from tissuesim.cli import common
+from tissuesim import library, rerun_log
+from tissuesim.cli import output_options
+from tissuesim.curves import describe_curve, read_curve
 from tissuesim.errors import OptionError, OutputError, ParameterError
 from tissuesim.library import REFERENCE_AREA_M2
+from tissuesim.outputs import check_output, dumps_json, is_stream
 from tissuesim.rheology import MODELS, model_class
-from tissuesim.units import parse_quantity
+from tissuesim.units import parameter_unit, parse_quantity
 
 WEIGHTINGS = ("peak", "relative", "log")  # tissuesim.fit.WEIGHTINGS (not imported: scipy)
 PRIORS = ("log-uniform", "uniform")  # tissuesim.fit.posterior.PRIORS
@@ -113,7 +115,7 @@ def add_parser(sub) -> None:
         help="leave-one-curve-out: fit all but one curve, predict it, for each; ranks the "
         "models by predictive error (needs >= 2 curves; default off)",
     )
-    common.add_output_args(p, "fit", json_what="the results")
+    output_options.add_output_args(p, "fit", json_what="the results")
     p.set_defaults(run=run)
 
 
@@ -143,13 +145,15 @@ def run(args) -> int:
                 f"--save-tissue: {args.model} does not map onto the tissue "
                 "network; it cannot be simulated as a library tissue"
             )
+        if args.posterior:
+            _check_sampled(cls)
     if args.branches is not None and args.branches < 1:
         raise ParameterError("branches", f"must be >= 1, got {args.branches}")
     if args.save_tissue is not None:
         library.user_entry_path(args.save_tissue)
-    outs = common.outputs(args, inputs=tuple(args.curve))
+    outs = output_options.outputs(args, inputs=tuple(args.curve))
     corner = _corner_output(args, outs)
-    measured = [io.read_curve(path) for path in args.curve]
+    measured = [read_curve(path) for path in args.curve]
     curves = [
         fit.prepare(c, args.ideal_step, name=Path(c.source).name, height=height) for c in measured
     ]
@@ -229,7 +233,7 @@ def run(args) -> int:
             )
 
     report = {
-        "curves": [io.describe_curve(c) for c in measured],
+        "curves": [describe_curve(c) for c in measured],
         "ideal_step": args.ideal_step,
         "results": [_summary(r, area) for r in results],
         "best": best.model.name,
@@ -240,15 +244,21 @@ def run(args) -> int:
         "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
     }
     for line in best.hints.values():  # the best fit's undetermined parameters: what would pin them
-        common.warn(f"tissuesim fit: warning: {line}")
+        output_options.warn(f"tissuesim fit: warning: {line}")
     if args.json:
-        print(io.dumps_json(report))
+        print(dumps_json(report))
     else:
         for r in results:
             rmse = ", ".join(
                 f"{c.rmse_N:.4g} N ({100 * c.rmse_fraction_of_peak:.2f} %)" for c in r.curves
             )
             flag = f"; undetermined: {', '.join(r.undetermined)}" if r.undetermined else ""
+            if r.regularisation is not None:  # a regularised spectrum: its penalty
+                reg = r.regularisation
+                flag += (
+                    f"; smoothness {reg['lambda']:.3g} by {reg['lambda_chosen_by']}, "
+                    f"{reg['effective_parameters']:.1f} effective parameters"
+                )
             modulus = [
                 c.small_strain_modulus_error
                 for c in r.curves
@@ -310,8 +320,8 @@ def _corner_output(args, outs) -> Path | None:
     """The checked corner-plot target (before any work), or None."""
     if args.corner is None:
         return None
-    path = io.check_output(Path(args.corner), common.PLOT_SUFFIXES)
-    if io.is_stream(path):
+    path = check_output(Path(args.corner), output_options.PLOT_SUFFIXES)
+    if is_stream(path):
         return path
     for option, other in (("--plot", outs.plot), ("--rerun", outs.rerun.path)):
         if other is not None and path.resolve() == Path(other).resolve():
@@ -322,11 +332,22 @@ def _corner_output(args, outs) -> Path | None:
     return path
 
 
+def _check_sampled(cls) -> None:
+    """The posterior samples a model's log-parameters: a regularised spectrum has none."""
+    if getattr(cls, "regularised", False):
+        raise OptionError(
+            f"--posterior: {cls.name}'s weights come from penalised non-negative least "
+            "squares (zero on part of the spectrum), not from log-parameters the sampler "
+            "could walk; give --model with another model"
+        )
+
+
 def _posterior(fit, args, best, curves, corner, tx) -> dict:
     """Sample the best fit's posterior (its weighting), draw the corner plot; the summary."""
     from tissuesim.fit import posterior
     from tissuesim.fit.objective import Objective
 
+    _check_sampled(type(best.model))
     space = fit.make_space(type(best.model), curves, best.branches)
     obj = Objective(space, curves, args.weighting)
     post = posterior.sample(
@@ -353,10 +374,10 @@ def _posterior(fit, args, best, curves, corner, tx) -> dict:
 
 
 def _summary(r, area: float | None) -> dict:
-    """A result for the JSON report: strict JSON (:func:`tissuesim.io.dumps_json` makes a
+    """A result for the JSON report: strict JSON (:func:`tissuesim.outputs.dumps_json` makes a
     non-finite value null), and the reason beside every value that goes missing."""
     out = r.summary()
-    out["param_units"] = {n: common.param_unit(n) for n in out["params"]}
+    out["param_units"] = {n: parameter_unit(n) for n in out["params"]}
     out["std_errors_missing"] = _missing(
         r.std_errors,
         "not determined by the data: its direction of parameter space is flat "
@@ -381,7 +402,7 @@ def _summary(r, area: float | None) -> dict:
         out["specimen_area_m2"] = area
         out["specific_params"] = r.model.scaled(1.0 / area).as_dict()
         out["specific_param_units"] = {
-            n: common.param_unit(n, per_area=n in r.model.area_scaled_fields())
+            n: parameter_unit(n, per_area=n in r.model.area_scaled_fields())
             for n in out["specific_params"]
         }
         out["reference_params_400mm2"] = r.model.scaled(REFERENCE_AREA_M2 / area).as_dict()
@@ -403,9 +424,13 @@ def _param_lines(r, area: float | None) -> list[str]:
     if specific is not None:
         rows[0].append(f"specific (per m^2 of the {area * 1e6:.5g} mm2 face)")
     for n, v in params.items():
-        unit = common.param_unit(n)
+        unit = parameter_unit(n)
         se, rel = r.std_errors.get(n), r.rel_std_errors.get(n)
-        if se is None:
+        if se is None and getattr(r.model, "regularised", False) and n.startswith("tau"):
+            err = "not fitted (the grid's rule)"
+        elif se is None and getattr(r.model, "regularised", False):
+            err = "regularised (smoothness penalty): none"
+        elif se is None:
             err = "not fitted"
         elif not np.isfinite(se):
             err = "not determined (flat direction)"
@@ -415,7 +440,7 @@ def _param_lines(r, area: float | None) -> list[str]:
                 err += ", undetermined"
         row = [n, _q(v, unit, ".6g"), err]
         if specific is not None:
-            row.append(_q(specific[n], common.param_unit(n, per_area=n in scaled), ".6g"))
+            row.append(_q(specific[n], parameter_unit(n, per_area=n in scaled), ".6g"))
         rows.append(row)
     return _table(rows)
 
@@ -445,13 +470,13 @@ def _posterior_lines(ps: dict, area: float | None, scaled: set[str]) -> list[str
     if area is not None:
         rows[0] += ["specific median", "specific 95 % interval"]
     for n, med in ps["median"].items():
-        unit = common.param_unit(n)
+        unit = parameter_unit(n)
         lo, hi = ps["credible_95"][n]
         flag = ", undetermined" if n in ps["undetermined"] else ""
         row = [n, _q(med, unit, ".4g"), _interval(lo, hi, unit) + flag]
         if area is not None:
             f = 1.0 / area if n in scaled else 1.0
-            u = common.param_unit(n, per_area=n in scaled)
+            u = parameter_unit(n, per_area=n in scaled)
             row += [_q(med * f, u, ".4g"), _interval(lo * f, hi * f, u)]
         rows.append(row)
     return _table(rows)

@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING
 
 from tissuesim import rerun_log
 from tissuesim.arm import CHOICES as ARM_CHOICES
-from tissuesim.cli import common
+from tissuesim.cli import output_options, protocol_options
 from tissuesim.errors import OptionError
 from tissuesim.indenters import KINDS, Indenter
-from tissuesim.io import dumps_json, write_csv
 from tissuesim.jobs.tissue import DEFAULT_TISSUE
+from tissuesim.outputs import dumps_json, write_csv
 from tissuesim.tissue import CONTACT_MODES, DEFAULT_CONTACT
 from tissuesim.tissue.grid import COUPLINGS, TISSUE_POISSON
 from tissuesim.units import parse_quantity
@@ -111,8 +111,8 @@ def add_parser(sub) -> None:
         metavar="X,Y",
         help="the surface point pressed, from the patch centre (default 0,0; e.g. 2mm,-1mm)",
     )
-    common.add_protocol_args(p, "10s", ("ramp", "ramp-hold", "cycle", "file"), dt=False)
-    out = common.add_output_args(
+    protocol_options.add_protocol_args(p, "10s", ("ramp", "ramp-hold", "cycle", "file"), dt=False)
+    out = output_options.add_output_args(
         p,
         "palpate",
         csv="time_s,depth_m,force_N, contact and arm forces, commanded depth, tip, deepest node",
@@ -166,7 +166,7 @@ def job(args, frames_every: int = 0):
         )
     return PalpationJob(
         what,
-        common.protocol(args),
+        protocol_options.protocol(args),
         arm=args.arm,
         indenter=ind,
         nodes=args.grid,
@@ -188,7 +188,7 @@ class Prepared:
     of its run (what :func:`prepare` refused did not get here)."""
 
     job: "PalpationJob"
-    outputs: common.Outputs
+    outputs: output_options.Outputs
     warnings: list[str]
     force: bool
 
@@ -197,7 +197,7 @@ def prepare(args) -> Prepared:
     """The job the options describe, checked with its outputs before any work:
     every refusal is raised here (one :class:`~tissuesim.errors.TissueSimError`)."""
     built = job(args)
-    outs = common.outputs(args, inputs=built.inputs)
+    outs = output_options.outputs(args, inputs=built.inputs)
     recording = outs.rerun.mode != "off"
     if args.rerun_every is not None and not recording:
         raise OptionError("--rerun-every has no effect with --rerun off")
@@ -208,7 +208,7 @@ def prepare(args) -> Prepared:
     return Prepared(built, outs, built.check(args.force), args.force)
 
 
-def execute(prepared: Prepared, progress=None, warn=common.warn) -> dict:
+def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict:
     """Run a palpation from :func:`prepare` inside its output transaction and write its
     outputs (CSV, plot, recording); its summary (what ``--json`` prints). ``warn``
     takes each warning line (default: stderr); ``progress`` as
@@ -218,7 +218,7 @@ def execute(prepared: Prepared, progress=None, warn=common.warn) -> dict:
         for line in prepared.warnings:
             warn(line)
         with rerun_log.Recorder(outs.rerun, "palpate", built.metadata(), tx) as log:
-            result = built.run(progress, common.streamer(log), force=prepared.force)
+            result = built.run(progress, output_options.streamer(log), force=prepared.force)
             rec = result.recording
             for line in result.warnings:
                 warn(f"warning: {line}")

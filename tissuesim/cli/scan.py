@@ -1,17 +1,23 @@
 """``tissuesim scan``: palpate the patch point by point (or sliding), map its stiffness, find
-the inclusion."""
+the inclusion.
 
-import math
+The options are parsed here (units converted to SI); the rules are the job's
+(:class:`tissuesim.jobs.scan.ScanningJob`). :func:`prepare` (build and check) and
+:func:`execute` (run and write) are the command without its printing: a sweep runs
+them too (:mod:`tissuesim.sweep.cli_task`).
+"""
+
+from dataclasses import dataclass
 from pathlib import Path
 
 from tissuesim import detection, rerun_log
-from tissuesim.cli import common
+from tissuesim.cli import output_options
 from tissuesim.cli.palpate import DEFAULT_GRID
 from tissuesim.errors import OptionError, OutputError
 from tissuesim.indenters import KINDS, Indenter
-from tissuesim.io import check_output, dumps_json, is_stream, write_csv
-from tissuesim.jobs.scan import MODES, SENSORS
+from tissuesim.jobs.scan import MODES, SENSORS, ScanningJob
 from tissuesim.jobs.tissue import DEFAULT_TISSUE
+from tissuesim.outputs import check_output, dumps_json, is_stream, write_csv
 from tissuesim.units import parse_quantity
 
 DEFAULTS = {
@@ -119,7 +125,7 @@ def add_parser(sub) -> None:
         default=detection.THRESHOLD,
         help=f"detection significance (default {detection.THRESHOLD:g})",
     )
-    out = common.add_output_args(
+    out = output_options.add_output_args(
         p,
         "scan",
         csv="the stiffness map (x_m,y_m,depth_m,force_N,stiffness_N_per_m,...)",
@@ -169,8 +175,6 @@ def tissue(args):
 def job(args, what, frames_every: int = 0):
     """The :class:`~tissuesim.jobs.scan.ScanningJob` the options describe (SI) on the
     tissue ``what``."""
-    from tissuesim.jobs.scan import ScanningJob
-
     cell = parse_quantity(args.cell, "length", "--cell") if args.cell else None
     size = _quantity(args, "indenter-size", "length", DEFAULTS[args.indenter])
     cols, rows = _points(args.points)
@@ -199,22 +203,42 @@ def job(args, what, frames_every: int = 0):
     )
 
 
-def run(args) -> int:
-    from tissuesim import scene, session
+@dataclass(frozen=True)
+class Prepared:
+    """A scan ready to run: the checked job, its checked outputs (``trace``: the
+    ``--trace`` CSV, None without it) and the warnings of its run."""
+
+    job: ScanningJob
+    outputs: output_options.Outputs
+    trace: Path | None
+    warnings: list[str]
+    force: bool
+
+
+def prepare(args) -> Prepared:
+    """The job the options describe, checked with its outputs before any work:
+    every refusal is raised here (one :class:`~tissuesim.errors.TissueSimError`)."""
+    from tissuesim import scene
 
     what = tissue(args)
-    outs = common.outputs(args, inputs=what.files)
+    outs = output_options.outputs(args, inputs=what.files)
     trace = _trace_output(args, outs, what.files)
     every = max(1, round(1.0 / (scene.world_timestep() * rerun_log.FRAMES_PER_SECOND)))
     built = job(args, what, every if outs.rerun.mode != "off" else 0)
-    warnings = built.check(args.force)
+    return Prepared(built, outs, trace, built.check(args.force), args.force)
+
+
+def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict:
+    """Run a scan from :func:`prepare` inside its output transaction and write its
+    outputs (map CSV, trace, plot, recording); its summary (what ``--json`` prints).
+    ``warn`` takes each warning line (default: stderr); ``progress`` as
+    :meth:`tissuesim.session.Session.run`."""
+    built, outs, trace = prepared.job, prepared.outputs, prepared.trace
     with outs.session() as tx:
-        for line in warnings:
-            common.warn(line)
+        for line in prepared.warnings:
+            warn(line)
         with rerun_log.Recorder(outs.rerun, "scan", built.metadata(), tx) as log:
-            result = built.run(
-                session.terminal_progress("scan"), common.streamer(log), force=args.force
-            )
+            result = built.run(progress, output_options.streamer(log), force=prepared.force)
             log.palpation(result.recording)
             log.stiffness_map(result.map, result.detection)
             log.blueprint()
@@ -224,17 +248,17 @@ def run(args) -> int:
         if outs.plot is not None:
             from tissuesim.plotting import plot_stiffness_map
 
-            m = what.map
-            name = Path(m.source).stem if m else what.name
+            m = built.tissue.map
+            name = Path(m.source).stem if m else built.tissue.name
             plot_stiffness_map(
                 tx.reserve(outs.plot),
                 result.map,
                 result.detection,
                 m,
                 built.grid.size,
-                title=f"{name}: {built.describe()}, {args.arm}",
+                title=f"{name}: {built.describe()}, {built.arm}",
             )
-    summary = result.summary(
+    return result.summary(
         {
             "csv": str(outs.csv),
             "trace": None if trace is None else str(trace),
@@ -242,10 +266,17 @@ def run(args) -> int:
             "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
         }
     )
+
+
+def run(args) -> int:
+    from tissuesim import session
+
+    prepared = prepare(args)
+    summary = execute(prepared, session.terminal_progress("scan"))
     if args.json:
         print(dumps_json(summary))
     else:
-        print(_line(built.describe(), args, result.detection, result.truth, outs, trace))
+        print(_line(prepared, summary))
     return 0
 
 
@@ -274,19 +305,23 @@ def _trace_output(args, outs, inputs) -> Path | None:
     return path
 
 
-def _line(what, args, det, truth, outs, trace) -> str:
+def _line(prepared: Prepared, summary: dict) -> str:
+    """The text line of a scan, from its summary (what ``--json`` prints)."""
+    outs, trace, det = prepared.outputs, prepared.trace, summary["detection"]
+    what = f"{prepared.job.describe()}, {prepared.job.arm}"
     tail = f" -> {outs.csv}" + (f", {outs.plot}" if outs.plot else "")
     tail += f", {trace}" if trace else ""
     tail += f", {outs.rerun.path}" if outs.rerun.path else ""
-    if not det.found:
-        head = f"scan ({what}, {args.arm}): no inclusion (peak z {det.z_peak:.3g})"
-    else:
-        cx, cy = (1e3 * v for v in det.centre)
-        area = f", area {det.area * 1e6:.3g} mm^2" if math.isfinite(det.area) else ""
-        head = (
-            f"scan ({what}, {args.arm}): inclusion at ({cx:.3g}, {cy:.3g}) mm{area}, "
-            f"confidence {det.confidence:.3g}"
-        )
-        if truth and truth.get("localisation_error_m") is not None:
-            head += f"; {1e3 * truth['localisation_error_m']:.2g} mm from the map's"
+    if not det["found"]:
+        return f"scan ({what}): no inclusion (peak z {det['z_peak']:.3g})" + tail
+    cx, cy = (1e3 * v for v in det["centre_m"])
+    a = det["area_m2"]  # None: not finite
+    area = f", area {a * 1e6:.3g} mm^2" if a is not None else ""
+    head = (
+        f"scan ({what}): inclusion at ({cx:.3g}, {cy:.3g}) mm{area}, "
+        f"confidence {det['confidence']:.3g}"
+    )
+    truth = summary["ground_truth"]
+    if truth and truth.get("localisation_error_m") is not None:
+        head += f"; {1e3 * truth['localisation_error_m']:.2g} mm from the map's"
     return head + tail

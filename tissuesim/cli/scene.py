@@ -44,7 +44,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from tissuesim import scene
     from tissuesim.errors import ParameterError
-    from tissuesim.io import check_output
+    from tissuesim.outputs import check_output
     from tissuesim.tissue import GridSpec
 
     dest = check_output(args.export, (".xml",))

@@ -3,10 +3,10 @@ controller (servo_cp, servo_jp, servo_cf, hold in; its joints, pose and force ou
 
 import sys
 
-from tissuesim import library, rerun_log
-from tissuesim.cli import common
+from tissuesim import library, plotting, rerun_log
+from tissuesim.cli import output_options
 from tissuesim.errors import ParameterError, ValidityError
-from tissuesim.io import dumps_json, write_csv
+from tissuesim.outputs import dumps_json, write_csv
 from tissuesim.units import parse_quantity
 
 DEFAULTS = {
@@ -61,7 +61,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--watchdog", help=f"silence after which the arm holds (default {DEFAULTS['watchdog']})"
     )
-    common.add_output_args(
+    output_options.add_output_args(
         p,
         "serve",
         csv="time_s and the session's read-outs (depths, forces, tip, joints)",
@@ -106,7 +106,7 @@ def run(args) -> int:
         watchdog=watchdog,
         box=(hx, hy, depth, above),
     )
-    outs = common.outputs(args)
+    outs = output_options.outputs(args)
     wire = wire_format(_opt(args, "format"))
     with Bridge(limits, wire=wire) as bridge:
         return _serve(args, entry, params, nodes, duration, bridge, outs)
@@ -117,8 +117,8 @@ def _serve(args, entry, params, nodes, duration, bridge, outs) -> int:
 
     from tissuesim.drivers.teleop import CRTKDriver
     from tissuesim.session import Session
-    from tissuesim.teleop.bridge import PSMBridge
     from tissuesim.teleop.experiment import Setup, scene_spec
+    from tissuesim.teleop.psm_service import PSMBridge
 
     spec, specific = scene_spec(Setup(params), nodes)
     session = Session(spec, specific)
@@ -135,12 +135,18 @@ def _serve(args, entry, params, nodes, duration, bridge, outs) -> int:
         )
         with rerun_log.Recorder(outs.rerun, "serve", meta, tx) as log:
             rec = session.run(
-                CRTKDriver(times, service, service.start), stream=common.streamer(log)
+                CRTKDriver(times, service, service.start), stream=output_options.streamer(log)
             )
             log.palpation(rec)
         write_csv(tx.reserve(outs.csv), rec.table())
         if outs.plot is not None:
-            _plot(tx.reserve(outs.plot), rec, entry.name)
+            plotting.plot_service(
+                tx.reserve(outs.plot),
+                rec.t,
+                rec["depth_m"],
+                rec["arm_force_N"],
+                f"tissuesim serve: {entry.name}",
+            )
     c = bridge.counts
     box = bridge.limits.box
     summary = {
@@ -183,26 +189,3 @@ def _serve(args, entry, params, nodes, duration, bridge, outs) -> int:
             f" mm, peak force {summary['peak_force_N']:.4g} N -> {outs.csv}"
         )
     return 0
-
-
-def _plot(path, rec, name) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from tissuesim.io import atomic_path
-
-    t = rec["time_s"]
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
-    top.plot(t, 1e3 * rec["depth_m"])
-    top.set_ylabel("contact-point depth [mm]")
-    bottom.plot(t, rec["arm_force_N"])
-    bottom.set_ylabel("tool force [N]")
-    bottom.set_xlabel("time [s]")
-    for ax in (top, bottom):
-        ax.grid(True, alpha=0.3)
-    fig.suptitle(f"tissuesim serve: {name}")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)

@@ -3,9 +3,11 @@
 import time
 
 from tissuesim import library, rerun_log
-from tissuesim.cli import common
+from tissuesim.cli import output_options, protocol_options
 from tissuesim.errors import OptionError, ParameterError
-from tissuesim.io import dumps_json, write_csv
+from tissuesim.jobs.protocol import check_samples
+from tissuesim.jobs.validity import check_range, range_violations
+from tissuesim.outputs import dumps_json, write_csv
 from tissuesim.rheology import model_class
 from tissuesim.simulate import Response, simulate
 from tissuesim.units import parameter_dimension, parse_quantity
@@ -49,8 +51,8 @@ def add_parser(sub) -> None:
         help="run a tissue marked unusable, or outside its measured range (a warning says so; "
         "default off)",
     )
-    common.add_protocol_args(p, "60s", ("step", "ramp", "ramp-hold", "cycle", "file"))
-    common.add_output_args(p, "simulate", csv="time_s,depth_m,force_N", plot="default")
+    protocol_options.add_protocol_args(p, "60s", ("step", "ramp", "ramp-hold", "cycle", "file"))
+    output_options.add_output_args(p, "simulate", csv="time_s,depth_m,force_N", plot="default")
     p.set_defaults(run=run)
 
 
@@ -94,22 +96,22 @@ def _params(args):
 
 def run(args) -> int:
     params, info, entry = _params(args)
-    proto = common.protocol(args)
-    outs = common.outputs(args, inputs=(proto.file,))
+    proto = protocol_options.protocol(args)
+    outs = output_options.outputs(args, inputs=(proto.file,))
     thickness = entry.validity.thickness_m if entry and entry.validity else None
     if proto.kind == "file":
         history = proto.history()
         depth = float(history.x.max())
-        warning = common.check_range("simulate", entry, proto, depth, args.force, thickness)
+        warning = check_range("simulate", entry, proto, depth, args.force, thickness)
     else:
         depth = proto.depth
-        warning = common.check_range("simulate", entry, proto, depth, args.force, thickness)
-        dt = common.sample_period(args)
-        common.check_samples(proto.duration, dt, proto.corners, "shorten it or raise --dt")
+        warning = check_range("simulate", entry, proto, depth, args.force, thickness)
+        dt = protocol_options.sample_period(args)
+        check_samples(proto.duration, dt, proto.corners, "shorten it or raise --dt")
         history = proto.history(dt)
 
     with outs.session() as tx:
-        common.warn(warning)
+        output_options.warn(warning)
         start = time.perf_counter()
         if params.uses_network:
             response = simulate(params, history)
@@ -137,7 +139,7 @@ def run(args) -> int:
         "params": params.as_dict(),
         "protocol": history.description,
         "measured_range": entry.validity.as_dict() if entry and entry.validity else None,
-        "outside_measured_range": common.range_violations(entry, proto, depth),
+        "outside_measured_range": range_violations(entry, proto, depth),
         "samples": int(response.t.size),
         "duration_s": history.duration,
         "peak_force_N": response.peak_force,

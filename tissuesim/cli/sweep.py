@@ -4,7 +4,7 @@ import json
 import sys
 from pathlib import Path
 
-from tissuesim.cli import common
+from tissuesim.cli import output_options
 from tissuesim.errors import OptionError, OutputError
 
 ENGINES = ("local", "ray")
@@ -25,7 +25,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--out-dir",
         metavar="DIR",
-        help=f"folder of the table and the runs (default {common.DEFAULT_DIR}/sweep-<SPEC name>)",
+        help="folder of the table and the runs "
+        f"(default {output_options.DEFAULT_DIR}/sweep-<SPEC name>)",
     )
     p.add_argument(
         "--engine",
@@ -65,7 +66,7 @@ def add_parser(sub) -> None:
         "(default off)",
     )
     p.add_argument("--metric", help="summary output --report plots (default peak_force_N)")
-    common.add_json_arg(p)
+    output_options.add_json_arg(p)
     p.set_defaults(run=run)
 
 
@@ -93,7 +94,7 @@ def run(args) -> int:
         raise OutputError("--out-dir: the folder name must not be empty")
     spec = load(args.spec)
     stem = f"sweep-{Path(args.spec).stem}"
-    root = Path(args.out_dir) if args.out_dir else common.DEFAULT_DIR / stem
+    root = Path(args.out_dir) if args.out_dir else output_options.DEFAULT_DIR / stem
     folder = SweepFolder(root)
     if args.report:
         return _report(args, spec, folder)
@@ -140,7 +141,7 @@ def run(args) -> int:
         if args.strict:
             print(f"tissuesim sweep: error: {what}", file=sys.stderr)
             return 1
-        common.warn(f"tissuesim sweep: warning: {what}")
+        output_options.warn(f"tissuesim sweep: warning: {what}")
     return 0
 
 
@@ -157,7 +158,7 @@ def _engine(args):
 
 def _population(rows: list[dict], folder) -> Path:
     from tissuesim import population
-    from tissuesim.io import write_json
+    from tissuesim.outputs import write_json
 
     path = folder.root / "population.json"
     write_json(path, population.summarise(rows))
@@ -187,7 +188,7 @@ def _dry_run(args, spec, folder) -> int:
 
 
 def _report(args, spec, folder) -> int:
-    from tissuesim.io import Transaction, check_folder
+    from tissuesim.outputs import Transaction, check_folder
     from tissuesim.sweep import report, table
 
     if not folder.table.is_file():

@@ -3,7 +3,8 @@
 import json
 
 from tissuesim import library
-from tissuesim.cli.common import add_json_arg, describe_range
+from tissuesim.cli.output_options import add_json_arg
+from tissuesim.jobs.validity import describe_range
 
 
 def add_parser(sub) -> None:

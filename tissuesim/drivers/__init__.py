@@ -12,13 +12,21 @@ contact point, the tool's force sensor).
   path, planned through Pinocchio and tracked by its joint servos;
 - :class:`~tissuesim.drivers.force_control.ForceControlDriver`: the thesis's
   chapter 5 force controller closes the loop on the measured force.
+
+Each moves the indenter through one :class:`~tissuesim.drivers.actuator.Actuator`
+(the mocap body or the arm's servos, the base transform, the tool shaft, the
+tracking check).
 """
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tissuesim.sensors import Sensor
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 
 class Driver(ABC):
@@ -28,11 +36,11 @@ class Driver(ABC):
 
     t: np.ndarray
 
-    def start(self, session) -> None:  # noqa: B027 - optional hook
+    def start(self, session: "Session") -> None:  # noqa: B027 - optional hook
         """Called after the scene is reset, before the first evaluation."""
 
     @abstractmethod
-    def command(self, session, k: int) -> None:
+    def command(self, session: "Session", k: int) -> None:
         """Set the actuation for step ``k`` (1..N), the step that reaches ``t[k]``."""
 
     def sensors(self) -> list[Sensor]:

@@ -9,10 +9,12 @@ the measured depth of the contact point and supplies ``x1, x2``;
 ``u = u_eq + du`` as in :mod:`tissuesim.control.closed_loop`, rate-limited;
 the commanded depth advances by ``u Ts``. The kinematic indenter follows it
 directly; the PSM follows it along its tool shaft (for an RCM arm only the
-insertion changes along the shaft line) through :class:`ArmServo`.
+insertion changes along the shaft line) through its
+:class:`~tissuesim.drivers.actuator.Actuator`.
 """
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,10 +22,13 @@ from tissuesim.control.closed_loop import control_input
 from tissuesim.control.pdc import PDC
 from tissuesim.control.tp import TPModel
 from tissuesim.drivers import Driver
-from tissuesim.drivers.servo import ArmServo
+from tissuesim.drivers.actuator import Actuator
 from tissuesim.errors import ParameterError
 from tissuesim.rheology import Elements, NonlinearWiechert
 from tissuesim.sensors import Column, Sensor
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 FILTER_TAU = 0.005
 """[s] first-order low-pass of the measured force fed back."""
@@ -41,7 +46,7 @@ class DesiredForce(Sensor):
     def __init__(self, driver: "ForceControlDriver"):
         self.driver = driver
 
-    def read(self, session, out) -> None:
+    def read(self, session: "Session", out) -> None:
         out[0] = self.driver.f_desired[session.k]
         out[1] = self.driver.depth_command
 
@@ -65,7 +70,7 @@ class ForceControlDriver(Driver):
         self.filter_tau, self.max_rate = filter_tau, max_rate
         self.depth_command = 0.0
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         sc = session.scene
         if sc.arm is not None and not sc.arm.rcm:
             raise ParameterError("arm", "force control in the scene drives 'mocap' or an RCM arm")
@@ -75,23 +80,17 @@ class ForceControlDriver(Driver):
         self.ts = session.model.opt.timestep
         self.alpha = 1.0 - math.exp(-self.ts / self.filter_tau) if self.filter_tau else 1.0
         self.f_meas = 0.0
-        self._tip = session.data.site_xpos[session.tcp]
-        self.servo = None
+        self.actuator = act = Actuator.of(session)
+        self.p_surface = sc.p_surface_world
         if sc.arm is not None:
-            self.servo = ArmServo(sc, session.model)
-            shaft = sc.arm.shaft_indices
-            self.q_surface = sc.arm.ik(sc.to_base(sc.p_surface_world), sc.arm.home, active=shaft)
-            self.shaft = np.zeros(sc.arm.nq)
-            self.shaft[shaft[-1]] = 1.0  # along the shaft the insertion alone moves the tip
-        else:
-            self._mocap = session.data.mocap_pos[0]
-            self._offset = sc.spec.indenter.length
+            self.q_surface = act.surface_joints(self.p_surface)
 
-    def command(self, session, k: int) -> None:
+    def command(self, session: "Session", k: int) -> None:
+        act = self.actuator
         if k > 1:  # the force measured in the last step
-            f_raw = session.tool_force if self.servo is not None else session.tissue.reaction
+            f_raw = session.tool_force if act.arm is not None else session.tissue.reaction
             self.f_meas += (f_raw - self.f_meas) * self.alpha
-        x0 = -float(self._tip[2])
+        x0 = act.depth()
         self.ref.step(max(x0, 0.0), self.ts if k > 1 else 0.0)
         x1, x2 = self.ref.x0[0] - self.ref.d[:, 0]
         u = control_input(
@@ -108,15 +107,12 @@ class ForceControlDriver(Driver):
         )
         u = min(max(u, -self.max_rate), self.max_rate)
         self.depth_command += u * self.ts
-        if self.servo is None:
-            self._mocap[2] = self._offset - self.depth_command
-        else:
-            self.servo.command(
-                session.data,
-                self.q_surface + self.depth_command * self.shaft,
-                u * self.shaft,
-                self.f_meas,
-            )
+        if act.arm is None:
+            p = self.p_surface
+            act.place((p[0], p[1], -self.depth_command))
+        else:  # along the shaft the insertion alone moves the tip
+            shaft = act.shaft
+            act.set_joints(self.q_surface + self.depth_command * shaft, u * shaft, self.f_meas)
 
     def sensors(self) -> list[Sensor]:
         return [DesiredForce(self)]

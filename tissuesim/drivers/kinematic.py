@@ -1,8 +1,14 @@
 """The kinematic indenter (``--arm mocap``): it follows its path exactly."""
 
+from typing import TYPE_CHECKING
+
 from tissuesim.drivers import Driver
+from tissuesim.drivers.actuator import Actuator
 from tissuesim.drivers.path import ContactPath
 from tissuesim.sensors import Column, Sensor
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 
 class CommandedDepth(Sensor):
@@ -13,7 +19,7 @@ class CommandedDepth(Sensor):
     def __init__(self, path: ContactPath):
         self.depth = path.depth
 
-    def read(self, session, out) -> None:
+    def read(self, session: "Session", out) -> None:
         out[0] = self.depth[session.k]
 
 
@@ -23,14 +29,12 @@ class KinematicDriver(Driver):
     def __init__(self, path: ContactPath):
         self.path, self.t = path, path.t
 
-    def start(self, session) -> None:
-        self._mocap = session.data.mocap_pos[0]
-        self._offset = session.scene.spec.indenter.length  # attachment above the contact point
+    def start(self, session: "Session") -> None:
+        self.actuator = Actuator.of(session)
         self.command(session, 0)
 
-    def command(self, session, k: int) -> None:
-        p = self.path.p_world[k]
-        self._mocap[0], self._mocap[1], self._mocap[2] = p[0], p[1], p[2] + self._offset
+    def command(self, session: "Session", k: int) -> None:
+        self.actuator.place(self.path.p_world[k])
 
     def sensors(self) -> list[Sensor]:
         return [CommandedDepth(self.path)]

@@ -21,16 +21,20 @@ towards the surface by ``chord^2 / (8 H)``, H = 88.5 mm the RCM's height:
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tissuesim.drivers import Driver
+from tissuesim.drivers.actuator import Actuator
 from tissuesim.drivers.force_control import FILTER_TAU
 from tissuesim.drivers.phases import ScanPhase
-from tissuesim.drivers.planned_arm import TRACKING_TOLERANCE
-from tissuesim.drivers.servo import ArmServo
-from tissuesim.errors import ProtocolError, SimulationError
+from tissuesim.errors import ProtocolError
 from tissuesim.sensors import Column, Sensor
+
+if TYPE_CHECKING:
+    from tissuesim.scene import Scene
+    from tissuesim.session import Session
 
 
 @dataclass(frozen=True)
@@ -124,7 +128,7 @@ class ScanState(Sensor):
     def __init__(self, driver: "RasterDriver"):
         self.driver = driver
 
-    def read(self, session, out) -> None:
+    def read(self, session: "Session", out) -> None:
         d = self.driver
         out[0], out[1], out[2] = d.i, d.phase, d.s
 
@@ -134,7 +138,9 @@ class RasterDriver(Driver):
     :class:`~tissuesim.scan.sensor.MeasuredForce`) supplies the force a force target
     reacts to, and is recorded."""
 
-    def __init__(self, plan: RasterPlan, scene, dt: float, sensor, filter_tau: float = FILTER_TAU):
+    def __init__(
+        self, plan: RasterPlan, scene: "Scene", dt: float, sensor, filter_tau: float = FILTER_TAU
+    ):
         self.plan, self.dt, self.sensor = plan, dt, sensor
         self.alpha = 1.0 - math.exp(-dt / filter_tau) if filter_tau else 1.0
         z = np.zeros((plan.points.shape[0], 1))
@@ -142,15 +148,14 @@ class RasterDriver(Driver):
         n = points.shape[0]
         self.u = np.tile([0.0, 0.0, -1.0], (n, 1))  # pressing direction (world)
         self.p_surface = points.copy()  # the contact-point site there
+        self.actuator = act = Actuator(scene)
         self.arm = scene.arm
         if self.arm is not None:
             if not self.arm.rcm:
                 raise ProtocolError("a raster drives 'mocap' or an RCM arm (the PSM)")
-            R = scene.T_world_base[:3, :3]
-            q = self.arm.home.copy()
-            q[3:] = 0.0
+            q = act.wrist_straight()
             self.q_surface = np.empty((n, self.arm.nq))
-            rcm, ind = scene.T_world_base[:3, 3], scene.spec.indenter
+            rcm, ind = act.p_wb, scene.spec.indenter
             for j, p in enumerate(points):
                 # pressing along the tilted shaft moves the probe sideways by d tan(theta):
                 # aim so that it holds a depth target over the point itself
@@ -159,9 +164,9 @@ class RasterDriver(Driver):
                     u = (site - rcm) / np.linalg.norm(site - rcm)
                     site = site_for_touch(p + plan.depth * (u / u[2] * [1, 1, 0]), rcm, ind)
                 self.p_surface[j] = site
-                q = self.arm.ik(scene.to_base(self.p_surface[j]), q, active=(0, 1, 2))
+                q = act.surface_joints(self.p_surface[j], q)
                 self.q_surface[j] = q
-                self.u[j] = R @ self.arm.jacobian(q)[:3, 2]  # the insertion moves the tip
+                self.u[j] = act.shaft_direction(q)  # the insertion moves the tip
         self.cos = -self.u[:, 2]  # along the shaft: d(depth)/ds
         target = plan.depth if plan.depth is not None else plan.max_depth
         self.s_max = target / self.cos  # shaft coordinate of the deepest press
@@ -190,31 +195,22 @@ class RasterDriver(Driver):
         return total + 1
 
     # ------------------------------------------------------------ run
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         self.i, self.phase, self.tau = 0, ScanPhase.TRAVEL, 0.0
         self.f_filt = 0.0
         self.reached_max = np.zeros(self.p_surface.shape[0], dtype=bool)
-        self._tip = session.data.site_xpos[session.tcp]
+        self.actuator.bind(session.model, session.data)  # the servo from rest, at home
         if self.arm is None:
-            self._mocap = session.data.mocap_pos[0]
-            self._offset = session.scene.spec.indenter.length
             self.from_tip = self.start_tip.copy()
         else:
-            self.servo = ArmServo(session.scene, session.model)
             self.from_q = self.arm.home.copy()
-            self._q_last = self.from_q.copy()
         self.s = -self.s_lift[0]
         self._p_des = None
         self._actuate(session)
 
-    def command(self, session, k: int) -> None:
+    def command(self, session: "Session", k: int) -> None:
         if self._p_des is not None and k > 1:  # pressing: the tip evaluated last step vs plan
-            miss = math.dist(self._tip, self._p_des)
-            if miss > TRACKING_TOLERANCE:
-                raise SimulationError(
-                    f"the arm cannot follow the raster: contact point {miss * 1e3:.3g} mm off "
-                    f"at t = {self.t[k - 1]:.4g} s (tolerance {TRACKING_TOLERANCE * 1e3:g} mm)"
-                )
+            self.actuator.check_tracking(self._p_des, self.t[k - 1], "the raster")
         self._advance()
         self._actuate(session)
 
@@ -259,10 +255,10 @@ class RasterDriver(Driver):
 
     def _press_q(self) -> np.ndarray:
         q = self.q_surface[self.i].copy()
-        q[2] += self.s
+        q[self.actuator.insertion] += self.s
         return q
 
-    def _actuate(self, session) -> None:
+    def _actuate(self, session: "Session") -> None:
         travelling = self.phase == ScanPhase.TRAVEL
         pressing = self.phase in (ScanPhase.PRESS, ScanPhase.HOLD, ScanPhase.RETRACT)
         self._p_des = self._press_tip() if pressing else None
@@ -278,19 +274,17 @@ class RasterDriver(Driver):
                 tip = self._p_des
             else:
                 tip = self.from_tip
-            self._mocap[0], self._mocap[1], self._mocap[2] = tip[0], tip[1], tip[2] + self._offset
+            self.actuator.place(tip)
             return
         if travelling:
             to = self.q_surface[self.i].copy()
-            to[2] -= self.s_lift[self.i]
+            to[self.actuator.insertion] -= self.s_lift[self.i]
             q = self.from_q + w * (to - self.from_q)
         elif pressing:
             q = self._press_q()
         else:
             q = self.from_q
-        qdot = (q - self._q_last) / self.dt
-        self._q_last = q
-        self.servo.command(session.data, q, qdot, session.tool_force)
+        self.actuator.set_joints(q, None, session.tool_force)  # velocity: from the last one
 
     def sensors(self) -> list[Sensor]:
         return [ScanState(self), self.sensor]

@@ -17,6 +17,7 @@ insertion moves alone), as the thesis's palpation does.
 """
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,11 +25,14 @@ from tissuesim.control.closed_loop import control_input
 from tissuesim.control.pdc import PDC
 from tissuesim.control.tp import TPModel
 from tissuesim.drivers import Driver
+from tissuesim.drivers.actuator import Actuator
 from tissuesim.drivers.force_control import FILTER_TAU, MAX_RATE, DesiredForce
-from tissuesim.drivers.servo import ArmServo
 from tissuesim.errors import ParameterError
 from tissuesim.rheology import Elements, NonlinearWiechert
 from tissuesim.sensors import Sensor
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 
 class SlidingForceDriver(Driver):
@@ -66,7 +70,7 @@ class SlidingForceDriver(Driver):
         self.filter_tau, self.max_rate, self.max_depth = filter_tau, max_rate, max_depth
         self.depth_command = 0.0
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         sc = session.scene
         if sc.arm is not None and not sc.arm.rcm:
             raise ParameterError("arm", "sliding force control drives 'mocap' or an RCM arm")
@@ -74,27 +78,17 @@ class SlidingForceDriver(Driver):
         self.ts = session.timestep
         self.alpha = 1.0 - math.exp(-self.ts / self.filter_tau) if self.filter_tau else 1.0
         self.f_meas, self.depth_command = 0.0, 0.0
-        self._tip = session.data.site_xpos[session.tcp]
-        self.servo = None
-        if sc.arm is None:
-            self._mocap = session.data.mocap_pos[0]
-            self._offset = sc.spec.indenter.length
-        else:
-            p_base = (self.p_base - sc.T_world_base[:3, 3]) @ sc.T_world_base[:3, :3]
-            self.plan = sc.arm.plan_tcp(self.t, p_base)
-            self.qdot = np.gradient(self.plan.q, self.t, axis=0)
-            self.servo = ArmServo(sc, session.model)
-            self.shaft = np.zeros(sc.arm.nq)
-            self.shaft[2] = 1.0  # along the shaft, the insertion alone moves the tip
-            session.data.qpos[self.servo.qadr] = self.plan.q[0]
-            session.data.ctrl[self.servo.act] = self.plan.q[0]
+        self.actuator = act = Actuator.of(session)
+        if sc.arm is not None:
+            self.plan, self.qdot = act.plan(self.t, self.p_base)
+            act.rest_at(self.plan.q[0])
         self._actuate(session, 0, 0.0)
 
-    def command(self, session, k: int) -> None:
+    def command(self, session: "Session", k: int) -> None:
         u = 0.0
         if self.engaged[k]:
             self.f_meas += (self.sensor.value - self.f_meas) * self.alpha
-            x0 = max(-float(self._tip[2]), 0.0)
+            x0 = max(self.actuator.depth(), 0.0)
             self.ref.step(x0, self.ts if self.engaged[k - 1] else 0.0)
             x1, x2 = self.ref.x0[0] - self.ref.d[:, 0]
             u = control_input(
@@ -117,14 +111,15 @@ class SlidingForceDriver(Driver):
             self.ref.reset()
         self._actuate(session, k, u)
 
-    def _actuate(self, session, k: int, u: float) -> None:
-        if self.servo is None:
+    def _actuate(self, session: "Session", k: int, u: float) -> None:
+        act = self.actuator
+        if act.arm is None:
             p = self.p_base[k]
-            self._mocap[0], self._mocap[1] = p[0], p[1]
-            self._mocap[2] = p[2] - self.depth_command + self._offset
-        else:
-            q = self.plan.q[k] + self.depth_command * self.shaft
-            self.servo.command(session.data, q, self.qdot[k] + u * self.shaft, session.tool_force)
+            act.place((p[0], p[1], p[2] - self.depth_command))
+        else:  # the commanded depth along the shaft: the insertion alone moves
+            shaft = act.shaft
+            q = self.plan.q[k] + self.depth_command * shaft
+            act.set_joints(q, self.qdot[k] + u * shaft, session.tool_force)
 
     def sensors(self) -> list[Sensor]:
         return [DesiredForce(self), self.sensor, *self.extra]

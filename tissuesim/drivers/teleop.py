@@ -12,6 +12,7 @@
 """
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from tissuesim.errors import SceneError
 from tissuesim.sensors import Sensor
 from tissuesim.teleop.crtk import PSM
 from tissuesim.teleop.loop import TRACE, Teleoperation
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 
 class CRTKDriver(Driver):
@@ -35,12 +39,12 @@ class CRTKDriver(Driver):
         self.t, self.controller, self.on_start = t, controller, on_start
         self.psm: PSM | None = None
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         self.psm = PSM(session)
         if self.on_start is not None:
             self.on_start(self.psm)
 
-    def command(self, session, k: int) -> None:
+    def command(self, session: "Session", k: int) -> None:
         self.controller(self.psm, k)
         self.psm.apply()
 
@@ -55,7 +59,7 @@ class TeleopColumns(Sensor):
         self.driver = driver
         self._names = [c.name for c in TRACE]
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         loop, k = self.driver.loop, session.k
         loop.observe(k, self.driver.depth(), session.tool_force)
         series = loop.trace.series
@@ -70,27 +74,26 @@ class TeleopDriver(Driver):
         self.loop, self.t = loop, loop.trace.t
         self.cartesian = loop.device.spec.lateral
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         sc = session.scene
         if sc.arm is None or not sc.arm.rcm:
             raise SceneError("teleoperation drives the PSM (arm 'psm')")
         self.psm = PSM(session)
-        self._tip = session.data.site_xpos[session.tcp]
-        self._p_surface_base = sc.to_base(sc.p_surface_world)
-        self._R_bw = sc.T_world_base[:3, :3].T
-        self.q_surface = sc.arm.ik(self._p_surface_base, sc.arm.home, active=(0, 1, 2))
-        self.shaft = np.zeros(sc.arm.nq)
-        self.shaft[2] = 1.0  # along the shaft only the insertion moves the tip (the RCM)
+        self.actuator = act = self.psm.actuator
+        self._p_surface_base = act.to_base(sc.p_surface_world)
+        self.q_surface = act.surface_joints(sc.p_surface_world)
+        self.shaft = act.shaft  # along the shaft only the insertion moves the tip (the RCM)
 
     def depth(self) -> float:
         """The contact point's depth below the undeformed surface (z = 0) [m]."""
-        return -float(self._tip[2])
+        return self.actuator.depth()
 
-    def command(self, session, k: int) -> None:
+    def command(self, session: "Session", k: int) -> None:
         depth, rate, x, y = self.loop.tick(k, self.depth(), session.tool_force)
         if self.cartesian:
-            p = self._p_surface_base + self._R_bw @ np.array([x, y, -depth])
-            self.psm.servo_cp(p, self._R_bw @ np.array([0.0, 0.0, -rate]))
+            R_bw = self.actuator.R_bw
+            p = self._p_surface_base + R_bw @ np.array([x, y, -depth])
+            self.psm.servo_cp(p, R_bw @ np.array([0.0, 0.0, -rate]))
         else:
             self.psm.servo_jp(self.q_surface + depth * self.shaft, rate * self.shaft)
         self.psm.apply()

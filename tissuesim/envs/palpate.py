@@ -45,8 +45,9 @@ environment, a new tissue per episode on it, and a loop of its own rather
 than :meth:`Session.run`. The kinematic indenter needs no dynamics: each
 physics step is MuJoCo's kinematics and the tissue's step. The PSM steps
 MuJoCo in two halves (``mj_step1``, the tissue, ``mj_step2``: no passive
-callback, so several environments live in one process) with the joint
-servos of :class:`~tissuesim.drivers.servo.ArmServo`.
+callback, so several environments live in one process); the tip's command goes
+through the scene's :class:`~tissuesim.drivers.actuator.Actuator` (the mocap
+body, or one Newton step of IK per physics step into the PSM's joint servos).
 
 ``render_mode="rgb_array"``: :meth:`PalpateEnv.render` returns the scene as an
 RGB image (MuJoCo's offscreen renderer; without a display it needs
@@ -61,9 +62,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from tissuesim import library, scene
+from tissuesim.drivers.actuator import Actuator
 from tissuesim.errors import LibraryError, ParameterError, TissueSimError
 from tissuesim.indenters import Indenter
 from tissuesim.scan.sensor import OPTOFORCE_CAPACITY, THESIS_SENSOR, ForceSensorModel
@@ -232,18 +233,12 @@ class PalpateEnv(gym.Env):
         half = self.grid.size[0] / 2
         self._lo = (-half, -half, -self.max_depth)
         self._hi = (half, half, CEILING)
-        self._tcp_id = self.model.site(self.scene.tcp_site).id
-        self._tcp = self.data.site_xpos[self._tcp_id]
+        self.actuator = Actuator(self.scene).bind(self.model, self.data)
         self.arm = self.scene.arm
         if self.arm is not None:
-            self._R_wb = self.scene.T_world_base[:3, :3]
-            self._p_wb = self.scene.T_world_base[:3, 3]
             ft = self.model.site(self.scene.ft_site).id
             adr = self.model.sensor("ft_force").adr[0]
             self._ft, self._R_ft = self.data.sensordata[adr : adr + 3], self.data.site_xmat[ft]
-        else:
-            self._mocap = self.data.mocap_pos[0]
-            self._offset = self.indenter.length
         cap = np.float32(OPTOFORCE_CAPACITY)
         end = np.float32(self.time_budget + control_period * self.dt)
         margin = 1e-3  # the arm's tip may stray from its command by its tracking error
@@ -277,18 +272,14 @@ class PalpateEnv(gym.Env):
         self.scene.reset_home(m, d)
         self.tissue = self.scene.tissue(m, tissue_map.network(self.grid))
         self.steps, self.t = 0, 0.0
-        self.p_des = (self._tcp - self._center).tolist()  # desired tip, patch frame [m]
+        self.p_des = (self.actuator.tip - self._center).tolist()  # desired tip, patch frame [m]
         self.estimate = (0.0, 0.0)
         self.force = 0.0  # true pressing force of the last physics step [N]
         self._f_vec = np.zeros(3)
+        self.actuator.bind(m, d)  # the servos' integral and memory from rest, at home
         if self.arm is None:
             self._tissue_step()
         else:
-            from tissuesim.drivers.servo import ArmServo
-
-            self.servo = ArmServo(self.scene, m)  # integral and memory from rest
-            self.q_des = np.asarray(self.arm.home, dtype=float).copy()
-            self._q_last = self.q_des.copy()
             mujoco.mj_forward(m, d)
             self.tissue.passive(m, d)
             mujoco.mj_forward(m, d)  # the tissue's (zero) wrench in place: tare the F/T sensor
@@ -310,7 +301,7 @@ class PalpateEnv(gym.Env):
         # the hot path runs on Python floats: numpy's per-call overhead on 3-vectors (clip,
         # cross) cost more than the tissue itself
         a = [min(max(x, -1.0), 1.0) for x in _checked_action(action)]
-        u = self._shaft()
+        u = self.actuator.axis()
         e1, e2 = _across(u)
         v = [MAX_ALONG * a[0] * u[i] + MAX_ACROSS * (a[1] * e1[i] + a[2] * e2[i]) for i in range(3)]
         hx, hy = self.grid.size[0] / 2, self.grid.size[1] / 2
@@ -322,8 +313,7 @@ class PalpateEnv(gym.Env):
                 p[i] = min(max(p[i] + v[i] * dt, lo[i]), hi[i])
             if self.arm is None:
                 c = self._center
-                self._mocap[0], self._mocap[1] = p[0] + c[0], p[1] + c[1]
-                self._mocap[2] = p[2] + c[2] + self._offset
+                self.actuator.place((p[0] + c[0], p[1] + c[1], p[2] + c[2]))
                 self.data.time += dt
                 self.steps += 1
                 self._tissue_step()
@@ -385,21 +375,11 @@ class PalpateEnv(gym.Env):
         self._f_vec[2] = self.force
 
     def _arm_step(self) -> None:
-        """One physics step of the PSM: IK of the desired tip (a Newton step from the last
-        solution), the servos, MuJoCo's two halves around the tissue."""
-        m, d, arm = self.model, self.data, self.arm
-        p_base = self._R_wb.T @ (np.asarray(self.p_des) + self._center - self._p_wb)
-        q = self.q_des.copy()
-        # one Newton step from the last solution (the target moves < 20 um per step); the
-        # kinematics straight from Pinocchio: Arm.fk/jacobian re-check the limits each call
-        pin.computeJointJacobians(arm.model, arm.data, q)
-        pin.updateFramePlacement(arm.model, arm.data, arm.tcp_id)
-        J = pin.getFrameJacobian(arm.model, arm.data, arm.tcp_id, _LWA)[:3, :3]
-        q[:3] += np.linalg.solve(J, p_base - arm.data.oMf[arm.tcp_id].translation)
-        self.q_des = np.minimum(np.maximum(q, arm.lower), arm.upper)
-        qdot = (self.q_des - self._q_last) / self.dt
-        self._q_last = self.q_des
-        self.servo.command(d, self.q_des, qdot, self.force)
+        """One physics step of the PSM: the actuator's command towards the desired tip (a
+        Newton step of IK from the last set-point, the servos), MuJoCo's two halves around
+        the tissue."""
+        m, d = self.model, self.data
+        self.actuator.command(np.asarray(self.p_des) + self._center, self.force)
         mujoco.mj_step1(m, d)
         self.tissue.passive(m, d)
         mujoco.mj_step2(m, d)
@@ -409,16 +389,10 @@ class PalpateEnv(gym.Env):
         self._f_vec[:] = -f  # the sensor reads the tissue pushing back: pressing is +z
         self.force = float(self._f_vec[2])
 
-    def _shaft(self) -> tuple[float, float, float]:
-        if self.arm is None:
-            return (0.0, 0.0, -1.0)
-        R = self.data.site_xmat[self._tcp_id]  # row-major: column 2 is the indenter's +z,
-        return (float(R[2]), float(R[5]), float(R[8]))  # its pressing direction
-
     def _observe(self) -> np.ndarray:
         o = self._obs
-        o[0:3] = self._tcp - self._center
-        o[3:6] = self._shaft()
+        o[0:3] = self.actuator.tip - self._center
+        o[3:6] = self.actuator.axis()
         f, sensor, cap = self._f_vec, self.sensor, OPTOFORCE_CAPACITY
         for i in range(3):
             r = float(f[i]) if sensor.ideal else sensor.measure(float(f[i]), self.np_random)
@@ -440,7 +414,6 @@ class PalpateEnv(gym.Env):
         }
 
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _MOCAP_AXES = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0))  # world x, and down x x = -y
 
 

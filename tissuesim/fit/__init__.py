@@ -5,9 +5,11 @@ One concept per module: :mod:`~tissuesim.fit.curves` (curve preparation),
 :mod:`~tissuesim.fit.objective` (weighted residuals and their exact Jacobian),
 :mod:`~tissuesim.fit.optimizers` (least squares, Nelder-Mead, :func:`fit`),
 :mod:`~tissuesim.fit.uncertainty` (Gauss-Newton), :mod:`~tissuesim.fit.results`,
-:mod:`~tissuesim.fit.posterior` (ensemble MCMC) and
-:mod:`~tissuesim.fit.validation` (leave-one-curve-out). docs/fitting.md describes
-the costs, weightings, priors and the validation.
+:mod:`~tissuesim.fit.posterior` (ensemble MCMC),
+:mod:`~tissuesim.fit.validation` (leave-one-curve-out) and
+:mod:`~tissuesim.fit.spectrum` (the regularised spectra: penalised non-negative least
+squares, the smoothness by leave-one-curve-out). docs/fitting.md describes the costs,
+weightings, priors and the validation.
 """
 
 from tissuesim.fit.curves import MAX_SIM_DT, SMALL_STRAIN, FitCurve, loading_end, prepare

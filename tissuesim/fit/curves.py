@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tissuesim.curves import Curve
 from tissuesim.errors import ParameterError, ProtocolError
-from tissuesim.io import Curve
 
 MAX_SIM_DT = 0.02
 """Largest simulation step [s]: coarser data are sub-stepped (depth linear in between)."""

@@ -48,6 +48,11 @@ def fit(
 ) -> FitResult:
     """Fit ``model`` to all ``curves`` at once.
 
+    A regularised spectrum (``qlv-spectrum``, ``nonlinear-wiechert-spectrum``) has its
+    own solver (:func:`tissuesim.fit.spectrum.fit_spectrum`: penalised non-negative least
+    squares, the smoothness by leave-one-curve-out); it takes ``weighting`` and ignores
+    the optimiser's settings (optimizer, cost, starts, jacobian, budget, tolerance).
+
     Args:
         optimizer: ``lsq`` (bounded least squares, multi-start) or ``nm``
             (Nelder-Mead from the heuristic start, the thesis's baseline).
@@ -83,6 +88,13 @@ def fit(
         raise ParameterError("jacobian", f"must be 'exact' or 'fd', got {jacobian!r}")
     if not curves:
         raise ParameterError("curve", "give at least one curve to fit")
+    if getattr(cls, "regularised", False):  # its own solver: penalised NNLS, lambda by LOO
+        from tissuesim.fit.spectrum import fit_spectrum
+
+        if branches is not None:
+            cls.parameter_names(branches)  # refused: the grid rule sets the terms
+        with threadpool_limits(BLAS_THREADS, user_api="blas"):
+            return fit_spectrum(curves, weighting, model=cls)
     t0 = time.perf_counter()
     space = make_space(cls, curves, branches)
     obj = Objective(space, curves, weighting)

@@ -66,6 +66,9 @@ class FitResult:
     branches: int | None = None
     hints: dict[str, str] = field(default_factory=dict)
     """Undetermined parameter -> which curve would pin it (:mod:`tissuesim.fit.pinning`)."""
+    regularisation: dict | None = None
+    """A regularised fit's smoothness penalty, how it was chosen and the effective number
+    of parameters (:mod:`tissuesim.fit.spectrum`); None for the others."""
 
     def summary(self) -> dict:
         out = {
@@ -91,6 +94,8 @@ class FitResult:
             "starts": self.starts,
             "discretisation_error_fraction_of_peak": self.discretisation_error,
         }
+        if self.regularisation is not None:
+            out["regularisation"] = self.regularisation
         if self.posterior is not None:
             out["posterior"] = self.posterior
         return out

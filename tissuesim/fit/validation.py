@@ -26,6 +26,8 @@ class LeftOut:
         rmse_N: root-mean-square prediction error [N]; ``rmse_fraction_of_peak`` over the
             curve's peak force.
         params: the parameters fitted to the other curves (SI).
+        regularisation: a regularised fit's penalty and effective number of parameters
+            (:attr:`FitResult.regularisation`); None for the others.
     """
 
     name: str
@@ -33,6 +35,7 @@ class LeftOut:
     rmse_fraction_of_peak: float
     max_error_fraction_of_peak: float
     params: dict[str, float]
+    regularisation: dict | None = None
 
 
 @dataclass
@@ -95,6 +98,7 @@ def leave_one_out(model: str | type[ModelParams], curves: list[FitCurve], **fit_
                 rmse_fraction_of_peak=rmse / c.peak,
                 max_error_fraction_of_peak=float(np.max(np.abs(err)) / c.peak),
                 params=r.model.as_dict(),
+                regularisation=r.regularisation,
             )
         )
     return Validation(model=cls.name, left_out=out)

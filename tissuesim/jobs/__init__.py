@@ -7,7 +7,9 @@
 - :mod:`tissuesim.jobs.validity`: the measured range a job is checked against;
 - :mod:`tissuesim.jobs.palpate`: :class:`PalpationJob` (``tissuesim palpate``);
 - :mod:`tissuesim.jobs.scan`: :class:`ScanningJob` (``tissuesim scan``);
-- :mod:`tissuesim.jobs.control`: :class:`ForceControlJob` (``tissuesim control``).
+- :mod:`tissuesim.jobs.control`: :class:`ForceControlJob` (``tissuesim control``);
+- :mod:`tissuesim.jobs.teleop`: :class:`TeleopJob` (``tissuesim teleop``) and
+  :class:`TeleopStudyJob` (``tissuesim teleop --study``).
 
 A job is built from library entries, ``check(force=False)`` raises its refusals (typed
 errors of :mod:`tissuesim.errors`) and returns its warnings, ``run()`` gives a result
@@ -24,6 +26,10 @@ _NAMES = {
     "ScanningResult": "scan",
     "ForceControlJob": "control",
     "ForceControlResult": "control",
+    "TeleopJob": "teleop",
+    "TeleopResult": "teleop",
+    "TeleopStudyJob": "teleop",
+    "TeleopStudyResult": "teleop",
 }
 
 __all__ = sorted(_NAMES)

@@ -122,7 +122,7 @@ class ForceControlResult:
 
     def summary(self) -> dict:
         """Exactly what ``tissuesim control --json`` prints, JSON-ready (SI)."""
-        from tissuesim.io import json_ready
+        from tissuesim.outputs import json_ready
 
         return json_ready(self.report)
 

@@ -290,8 +290,8 @@ class PalpationResult:
     def summary(self, outputs: dict | None = None) -> dict:
         """Exactly what ``tissuesim palpate --json`` prints, JSON-ready (SI; ``outputs``:
         the ``csv``, ``plot`` and ``rerun`` it wrote, None or ``off`` by default).
-        Strict JSON: write it with :func:`tissuesim.io.dumps_json`."""
-        from tissuesim.io import json_ready
+        Strict JSON: write it with :func:`tissuesim.outputs.dumps_json`."""
+        from tissuesim.outputs import json_ready
 
         job, rec, entry = self.job, self.recording, self.job.tissue.entry
         grid, ind = job.grid, job.indenter

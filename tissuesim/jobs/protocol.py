@@ -9,8 +9,8 @@ import math
 from dataclasses import dataclass
 
 from tissuesim import protocols
+from tissuesim.curves import read_curve
 from tissuesim.errors import ProtocolError, ValidityError
-from tissuesim.io import read_curve
 
 KINDS = ("step", "ramp", "ramp-hold", "cycle", "file")
 
@@ -81,7 +81,7 @@ class Protocol:
 
 
 def read_history(path: str) -> protocols.History:
-    """The depth history of a file in either format :func:`tissuesim.io.read_curve` reads
+    """The depth history of a file in either format :func:`tissuesim.curves.read_curve` reads
     (an SI CSV or a testing-machine export, its force column ignored), times from its
     first sample [s], depths [m]."""
     curve = read_curve(path, require_force=False)

@@ -286,7 +286,7 @@ class ScanningResult:
     def summary(self, outputs: dict | None = None) -> dict:
         """Exactly what ``tissuesim scan --json`` prints, JSON-ready (SI; ``outputs``: the
         ``csv``, ``trace``, ``plot`` and ``rerun`` it wrote, None or ``off`` by default)."""
-        from tissuesim.io import json_ready
+        from tissuesim.outputs import json_ready
 
         job, scan, m, rec = self.job, self.job.scan, self.map, self.recording
         valid = np.isfinite(m.stiffness)

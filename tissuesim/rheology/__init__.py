@@ -19,8 +19,10 @@ from tissuesim.rheology.nonlinear_wiechert_n import NonlinearWiechertN
 from tissuesim.rheology.qlv import QuasiLinearViscoelastic
 from tissuesim.rheology.qlv_fractional import FractionalQLV
 from tissuesim.rheology.qlv_fung import FungQLV
+from tissuesim.rheology.qlv_spectrum import SpectrumQLV
 from tissuesim.rheology.two_phase import TwoPhaseWiechert
 from tissuesim.rheology.wiechert import Wiechert
+from tissuesim.rheology.wiechert_spectrum import SpectrumWiechert
 
 MODELS: dict[str, type[ModelParams]] = {
     cls.name: cls
@@ -39,6 +41,8 @@ MODELS: dict[str, type[ModelParams]] = {
         NonlinearFractionalWiechert,
         FungQLV,
         FractionalQLV,
+        SpectrumQLV,
+        SpectrumWiechert,
     )
 }
 
@@ -72,6 +76,8 @@ __all__ = [
     "NonlinearWiechertN",
     "Prony",
     "QuasiLinearViscoelastic",
+    "SpectrumQLV",
+    "SpectrumWiechert",
     "TwoPhaseWiechert",
     "Wiechert",
     "model_class",

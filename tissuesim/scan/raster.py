@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tissuesim import detection
+from tissuesim.curves import Curve
 from tissuesim.drivers.phases import ScanPhase
 from tissuesim.drivers.raster import RasterDriver, RasterPlan, probe_point
 from tissuesim.errors import ProtocolError
-from tissuesim.io import Curve
 from tissuesim.rheology import ModelParams, Network
 from tissuesim.scan.sensor import IDEAL_SENSOR, ForceSensorModel, MeasuredForce
 from tissuesim.scene import SceneSpec

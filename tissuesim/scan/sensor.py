@@ -17,11 +17,15 @@ one draw per physics step (1 kHz) from the scan's seeded generator.
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tissuesim.errors import ParameterError
 from tissuesim.sensors import Column, Sensor
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 OPTOFORCE_RESOLUTION = 2.5e-3
 """[N] force resolution of the thesis's OptoForce 3-DoF sensor (thesis chapter 6)."""
@@ -80,7 +84,7 @@ THESIS_SENSOR = ForceSensorModel(OPTOFORCE_RESOLUTION, OPTOFORCE_RESOLUTION, OPT
 """The thesis's sensor: 2.5 mN resolution, 40 N capacity; noise of one step (assumed)."""
 
 
-def true_force(session) -> float:
+def true_force(session: "Session") -> float:
     """The force a tool sensor sees [N], positive pressing: an arm's F/T sensor (tared);
     the kinematic indenter carries none, so its contact force."""
     return session.tool_force if session.scene.arm is not None else session.tissue.contact_force
@@ -97,10 +101,10 @@ class MeasuredForce(Sensor):
         self.model, self.rng = model, rng
         self.value = 0.0
 
-    def start(self, session) -> None:
+    def start(self, session: "Session") -> None:
         self.value = 0.0
 
-    def read(self, session, out: np.ndarray) -> None:
+    def read(self, session: "Session", out: np.ndarray) -> None:
         f = true_force(session)
         self.value = f if self.model.ideal else self.model.measure(f, self.rng)
         out[0] = self.value

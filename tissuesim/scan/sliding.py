@@ -28,6 +28,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from tissuesim import detection
+from tissuesim.curves import Curve
 from tissuesim.drivers.kinematic import KinematicDriver
 from tissuesim.drivers.path import ContactPath
 from tissuesim.drivers.phases import ScanPhase
@@ -36,7 +37,6 @@ from tissuesim.drivers.raster import site_for_touch
 from tissuesim.drivers.sliding import SlidingForceDriver
 from tissuesim.errors import ParameterError, ProtocolError
 from tissuesim.indenters import Indenter
-from tissuesim.io import Curve
 from tissuesim.rheology import NonlinearWiechert
 from tissuesim.rheology.kernel import spring_force
 from tissuesim.scan.raster import (
@@ -103,7 +103,7 @@ class Schedule(Sensor):
     def __init__(self, row: np.ndarray, phase: np.ndarray):
         self.row, self.phase = row, phase
 
-    def read(self, session, out) -> None:
+    def read(self, session: Session, out) -> None:
         out[0], out[1] = self.row[session.k], self.phase[session.k]
 
 

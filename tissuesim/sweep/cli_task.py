@@ -24,19 +24,25 @@ from tissuesim.units import parameter_dimension, parse_quantity
 
 RUNNER = "tissuesim.sweep.cli_task:run"
 
-OWNED = ("out", "plot", "no-plot", "rerun", "json")
+OWNED = ("out", "plot", "no-plot", "rerun", "trace", "json")
 """Options the sweep sets itself: every run writes into its own folder."""
 
-KEEP = ("csv", "plot", "rerun")
+KEEP = ("csv", "plot", "rerun", "trace")
 """Outputs a spec may keep (``outputs = [...]``); the JSON summary is always kept."""
 
-JOBS = {"palpate": "tissuesim.cli.palpate"}
+JOBS = {
+    "palpate": "tissuesim.cli.palpate",
+    "scan": "tissuesim.cli.scan",
+    "control": "tissuesim.cli.control",
+    "teleop": "tissuesim.cli.teleop",
+}
 """Commands whose runs are jobs, by the module that turns their options into one: its
 ``prepare(args)`` builds the job and its outputs and checks them (refusals raise, the
-warnings are returned), ``execute(prepared, warn=...)`` runs it inside its output
-transaction, writes its outputs and returns its summary. ``scan`` and ``control`` have
-jobs too (:mod:`tissuesim.jobs`), but their commands do not split that way yet;
-``simulate``, ``fit``, ``teleop`` and ``tissues`` have none: these run as commands."""
+warnings are kept for the run), ``execute(prepared, progress=None, warn=...)`` runs it
+inside its output transaction, writes its outputs and returns its summary (what
+``--json`` prints). ``control`` is one job with or without ``--scene``; ``teleop``'s
+``--study`` is refused in a spec (its summary is one row per trial, not a run's).
+``simulate``, ``fit`` and ``tissues`` have none: these run as commands."""
 
 FOLDER = "{folder}"
 """Placeholder of the run's folder in the output options, filled in by the worker."""
@@ -192,6 +198,10 @@ class Command:
             out += ["--rerun", f"save:{FOLDER}/{stem}.rrd" if "rerun" in keep else "off"]
         elif "rerun" in keep:
             raise SpecError(f"outputs: {command!r} has no rerun recording")
+        if "trace" in keep:  # else none: every run would write the same file
+            if "trace" not in self.options:
+                raise SpecError(f"outputs: {command!r} writes no trace")
+            out += ["--trace", f"{FOLDER}/{stem}-trace.csv"]
         self.output_argv = [*out, "--json"]
         self.takes_seed = "seed" in self.options
         self._checked: set[tuple[str, str]] = set()
@@ -204,6 +214,11 @@ class Command:
             action = self.options.get(name)
             if action is None:
                 raise SpecError(f"option {name!r}: {self.command} has no option --{name}")
+            if self.command == "teleop" and name == "study":
+                raise SpecError(
+                    "option 'study': a study's summary is one row per simulated trial, not "
+                    "a run; sweep the teleoperation's options instead"
+                )
             if name in OWNED:
                 raise SpecError(
                     f"option {name!r} is set by the sweep (each run writes into its own "
@@ -274,25 +289,31 @@ def run(task: Task, folder: Path) -> RunResult:
 def _job(argv: list[str]) -> tuple[str, str | None, str]:
     """Build, check and run the job of ``argv`` in this process: (status, the summary's
     JSON text as ``--json`` prints it or a failed run's error line, stderr's text)."""
-    from tissuesim import io as tio
     from tissuesim.cli import _signals_stop_the_run, build_parser
+    from tissuesim.outputs import dumps_json
+    from tissuesim.stopping import Interrupted, clear_stop, remove_temporaries
 
     err: list[str] = []
+
+    def warn(line: str) -> None:  # as output_options.warn, into the run's stderr.txt
+        if line:
+            err.append(f"{line}\n")
+
     command = importlib.import_module(JOBS[argv[0]])
     args = build_parser(argv[0]).parse_args(argv)  # parsed in the driver too (Command.check)
     try:
         with _signals_stop_the_run():  # SIGTERM discards the run's outputs, as a command's
             prepared = command.prepare(args)  # every refusal before any work
-            summary = command.execute(prepared, warn=lambda line: err.append(f"{line}\n"))
+            summary = command.execute(prepared, warn=warn)
     except TissueSimError as exc:
         err.append(f"tissuesim {argv[0]}: error: {exc}\n")
         return "failed", str(exc), "".join(err)
-    except (KeyboardInterrupt, tio.Interrupted):  # a signal stopped it: not a result
+    except (KeyboardInterrupt, Interrupted):  # a signal stopped it: not a result
         return "interrupted", None, "".join(err)
     finally:
-        tio.remove_temporaries()
-        tio.clear_stop()
-    return "ok", tio.dumps_json(summary) + "\n", "".join(err)
+        remove_temporaries()
+        clear_stop()
+    return "ok", dumps_json(summary) + "\n", "".join(err)
 
 
 def _command(argv: list[str]) -> tuple[str, str | None, str]:

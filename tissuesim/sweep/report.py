@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 
 from tissuesim.errors import TissueSimError
-from tissuesim.io import Transaction
+from tissuesim.outputs import Transaction
 from tissuesim.units import parse_quantity, si_unit
 
 MAX_LINES = 8

@@ -10,7 +10,7 @@ table from the saved rows).
 import time
 from dataclasses import dataclass
 
-from tissuesim.io import stop_signal
+from tissuesim.stopping import stop_signal
 from tissuesim.sweep.progress import Progress
 from tissuesim.sweep.store import SweepFolder
 from tissuesim.sweep.task import Outcome, Task

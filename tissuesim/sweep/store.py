@@ -10,7 +10,7 @@ A run is finished when its ``row.json`` exists: it is written last, atomically, 
 run's files, so a sweep killed at any moment leaves only whole runs behind, and a restart
 skips exactly those.
 
-Every file is written through a temporary beside it (:func:`tissuesim.io.atomic_path`:
+Every file is written through a temporary beside it (:func:`tissuesim.outputs.atomic_path`:
 ``.<name>.<8 random characters><suffix>``), which a ``kill -9`` leaves behind; a sweep
 holds a lock on its folder while it runs (:meth:`SweepFolder.lock`: one sweep at a time
 per folder, released by the kernel however the process ends), so the next sweep there
@@ -26,7 +26,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from tissuesim.errors import OutputError
-from tissuesim.io import atomic_path, check_folder, write_json
+from tissuesim.outputs import atomic_path, check_folder, write_json
 from tissuesim.sweep import table
 from tissuesim.sweep.task import Outcome, Task
 
@@ -35,11 +35,11 @@ SPEC = "spec.toml"
 ROW = "row.json"
 
 _TEMPORARY = re.compile(r"^\.(?P<dest>.+)\.[a-z0-9_]{8}(?P<suffix>(\.[^.]*)?)$")
-"""A temporary of :class:`tissuesim.io.Transaction` (``tempfile.mkstemp``'s 8 characters)."""
+"""A temporary of :class:`tissuesim.outputs.Transaction` (``tempfile.mkstemp``'s 8 characters)."""
 
 
 def is_temporary(path: Path) -> bool:
-    """Whether ``path`` is the name :func:`tissuesim.io.atomic_path` gives a temporary."""
+    """Whether ``path`` is the name :func:`tissuesim.outputs.atomic_path` gives a temporary."""
     m = _TEMPORARY.match(path.name)
     return m is not None and Path(m["dest"]).suffix == m["suffix"]
 

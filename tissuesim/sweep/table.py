@@ -19,7 +19,7 @@ import json
 import re
 from pathlib import Path
 
-from tissuesim.io import atomic_path
+from tissuesim.outputs import atomic_path
 from tissuesim.sweep.task import Outcome, Task
 
 HEAD = ("task_id", "index", "status", "error", "seed")

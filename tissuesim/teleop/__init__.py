@@ -19,6 +19,11 @@ One concept per module:
 - :mod:`~tissuesim.teleop.limits`: where the slave may go, whatever the master asks;
 - :mod:`~tissuesim.teleop.packets`, :mod:`~tissuesim.teleop.bridge`: the UDP bridge, its
   binary wire format; :mod:`~tissuesim.teleop.streamer`: the dVRK socket streamer's JSON;
+  :mod:`~tissuesim.teleop.sequence`: which command sequence numbers it takes;
+  :mod:`~tissuesim.teleop.pacer`: its loops held to the wall clock;
+  :mod:`~tissuesim.teleop.psm_service`: the PSM it serves (``tissuesim serve``);
+  :mod:`~tissuesim.teleop.udp_master`: an external master (``--operator udp``);
+  :mod:`~tissuesim.teleop.bridge_client`: a client;
 - :mod:`~tissuesim.teleop.study`: the Phase I / II matching study, simulated.
 
 docs/teleop.md describes the architectures, the bridge's packets and what it trusts.

@@ -1,17 +1,23 @@
 """A UDP bridge at 1 kHz: an external process drives the simulated PSM and receives its force.
 
-Two services on one socket machinery (:class:`Bridge`), in one of two wire formats: the
-binary packets of :mod:`tissuesim.teleop.packets` or the dVRK socket streamer's JSON with
-CRTK names (:mod:`tissuesim.teleop.streamer`):
+Two services on one socket machinery (:class:`Bridge`, here), in one of two wire formats:
+the binary packets of :mod:`tissuesim.teleop.packets` or the dVRK socket streamer's JSON
+with CRTK names (:mod:`tissuesim.teleop.streamer`):
 
-- :class:`PSMBridge` (a controller for :class:`~tissuesim.drivers.teleop.CRTKDriver`):
-  ``servo_cp``, ``servo_jp``, ``servo_cf`` and ``hold`` commands applied to the
-  PSM through its CRTK interface; every tick a state packet goes back
-  (``measured_cp``, ``measured_cf``, ``measured_js``);
-- :class:`UDPMaster` (a master for :class:`~tissuesim.teleop.loop.Teleoperation`):
-  ``master`` commands give the master handle's position; the simulator runs the
-  teleoperation (scaling, channel, architecture, slave) and sends back the force
-  to render.
+- :class:`~tissuesim.teleop.psm_service.PSMBridge` (a controller for
+  :class:`~tissuesim.drivers.teleop.CRTKDriver`): ``servo_cp``, ``servo_jp``,
+  ``servo_cf`` and ``hold`` commands applied to the PSM through its CRTK interface;
+  every tick a state packet goes back (``measured_cp``, ``measured_cf``,
+  ``measured_js``);
+- :class:`~tissuesim.teleop.udp_master.UDPMaster` (a master for
+  :class:`~tissuesim.teleop.loop.Teleoperation`): ``master`` commands give the master
+  handle's position; the simulator runs the teleoperation (scaling, channel,
+  architecture, slave) and sends back the force to render.
+
+Both are paced to the wall clock (:mod:`tissuesim.teleop.pacer`);
+:class:`~tissuesim.teleop.bridge_client.BridgeClient` is a client. The services, the
+client and the sequence rule's names stay importable from here: the bridge's users
+(docs/teleop.md, the tests, ``scripts/bench_teleop.py``) know them as this module's.
 
 Every datagram is treated as hostile. What the bridge trusts: nothing but a
 datagram that passes every check, from the one peer it is paired with. The
@@ -27,15 +33,15 @@ checks, each counted by name in :attr:`Bridge.counts` when it refuses:
    the contact point outside the workspace box, a joint outside its limits, a
    force or torque above its limit, a master position outside the device's
    travel, a kind this service does not serve);
-4. ``stale`` and ``jump``: the sequence number (:func:`seq_ahead`, serial-number
-   arithmetic modulo 2^32, so the sequence may wrap): ``stale`` when it is not ahead of
-   the last accepted one (duplicates, reordering, replays), ``jump`` when it is ahead by
-   more than :data:`SEQ_WINDOW`. So that no single packet can lock a client out,
-   :data:`RESYNC` packets in a row refused for their sequence alone, each ahead of the
-   one before by 1..:data:`SEQ_WINDOW`, restart the sequence at the last of them
-   (``resynced``). After a halt (and before pairing) any sequence number starts anew.
-   A format without sequence numbers (the dVRK's JSON) is taken in arrival order: each
-   accepted datagram gets the next number, so these rules never refuse it.
+4. ``stale`` and ``jump``: the sequence number (:mod:`tissuesim.teleop.sequence`,
+   serial-number arithmetic modulo 2^32, so the sequence may wrap): ``stale`` when it
+   is not ahead of the last accepted one (duplicates, reordering, replays), ``jump``
+   when it is ahead by more than :data:`~tissuesim.teleop.sequence.SEQ_WINDOW`. So that
+   no single packet can lock a client out, :data:`~tissuesim.teleop.sequence.RESYNC`
+   packets in a row refused for their sequence alone restart the sequence at the last
+   of them (``resynced``). After a halt (and before pairing) any sequence number starts
+   anew. A format without sequence numbers (the dVRK's JSON) is taken in arrival order:
+   each accepted datagram gets the next number, so these rules never refuse it.
 
 Bounded work per tick: at most :attr:`BridgeLimits.read_limit` datagrams are judged
 per tick; up to :attr:`BridgeLimits.drop_limit` more waiting are read and dropped
@@ -45,7 +51,8 @@ before it queues up behind the newest packets.
 
 Accepted commands never jump: each tick the set-point moves towards the newest
 one by at most what the arm can follow (tip speed, joint speeds, force rate,
-master speed); a command so limited is counted as ``rate_limited``. Several
+master speed; :func:`~tissuesim.teleop.limits.step_towards`); a command so limited is
+counted as ``rate_limited``. Several
 valid packets in one tick: the newest is used, the others count as
 ``superseded``. The watchdog: when no valid packet has arrived for
 ``watchdog`` seconds (wall clock), the arm holds where its set-point is
@@ -61,23 +68,13 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
-
-import numpy as np
 
 from tissuesim.errors import ParameterError
-from tissuesim.teleop.device import DeviceSpec
-from tissuesim.teleop.limits import WORKSPACE_BOX, Guard, SlaveLimits
-from tissuesim.teleop.packets import (
-    FLAG_DROPPED,
-    FLAG_LIMITED,
-    MAX_DATAGRAM,
-    BinaryFormat,
-    Command,
-    State,
-    decode_state,
-    encode_command,
-)
+from tissuesim.teleop.limits import WORKSPACE_BOX
+from tissuesim.teleop.packets import FLAG_DROPPED, MAX_DATAGRAM, BinaryFormat, Command, State
+from tissuesim.teleop.sequence import Sequence
+
+__all__ = ["REASONS", "Bridge", "BridgeLimits"]
 
 REASONS = (
     "foreign",
@@ -92,26 +89,6 @@ REASONS = (
     "jump",
 )
 """Why a datagram is refused (each counted)."""
-
-SEQ_MODULUS = 2**32
-"""Sequence numbers are uint32 and wrap."""
-
-SEQ_WINDOW = 1024
-"""Largest step ahead a sequence number may take [packets]: over a second of a 1 kHz stream,
-more than any loss the watchdog lets pass unhalted at its default; a random 32-bit number
-lands inside it once in four million."""
-
-RESYNC = 3
-"""Packets in a row refused for their sequence alone, each ahead of the one before, that
-restart the sequence: a client shut out by one hostile packet is back after three of its own
-(3 ms at 1 kHz, well inside the watchdog)."""
-
-
-def seq_ahead(seq: int, last: int) -> int:
-    """How far ``seq`` is ahead of ``last`` in serial-number arithmetic (RFC 1982) modulo
-    2^32: 1 .. 2^31 - 1 ahead, 0 the same, negative behind."""
-    d = (seq - last) % SEQ_MODULUS
-    return d if d < SEQ_MODULUS // 2 else d - SEQ_MODULUS
 
 
 @dataclass(frozen=True)
@@ -211,7 +188,7 @@ class Bridge:
         self.address = self.sock.getsockname()
         self.counts: Counter = Counter()
         self.peer = None  # the paired client's address: commands from it, state to it
-        self.last_seq: int | None = None  # None: the next valid packet starts a sequence
+        self.sequence = Sequence()
         self.last_valid: float | None = None  # clock time of the last accepted packet
         self.halted = False
         self.seq = 0
@@ -219,8 +196,12 @@ class Bridge:
         self.flags = 0  # of the next state packet (FLAG_LIMITED is the service's to set)
         self.trips: list[tuple[float, float]] = []  # (silence at the check before, at the trip)
         self._silence = 0.0
-        self._chain: tuple[int, int] | None = None  # (seq, length) refused for sequence alone
         self._buf = bytearray(MAX_DATAGRAM)
+
+    @property
+    def last_seq(self) -> int | None:
+        """The last accepted sequence number (None: the next valid packet starts one)."""
+        return self.sequence.last
 
     # ------------------------------------------------------------------ input
     def receive(self, in_range: Callable[[Command], bool]) -> Command | None:
@@ -278,32 +259,19 @@ class Bridge:
             return self._refuse("out_of_range")
         cmd = cmds[-1]  # the last one stands, as the newest packet of a tick does
         if cmd.seq is None:  # no sequence on the wire: arrival order
-            cmd = cmd._replace(seq=((self.last_seq or 0) + 1) % SEQ_MODULUS)
-        if self.last_seq is not None:
-            ahead = seq_ahead(cmd.seq, self.last_seq)
-            if not 1 <= ahead <= SEQ_WINDOW and not self._resynced(cmd.seq):
-                return self._refuse("stale" if ahead <= 0 else "jump")
-        self.last_seq, self.peer, self.last_valid = cmd.seq, addr, self.clock()
+            cmd = cmd._replace(seq=self.sequence.next_arrival())
+        verdict = self.sequence.judge(cmd.seq)
+        if verdict in ("stale", "jump"):
+            return self._refuse(verdict)
+        if verdict == "resynced":
+            self.counts["resynced"] += 1
+        self.sequence.accept(cmd.seq)
+        self.peer, self.last_valid = addr, self.clock()
         self._silence = 0.0
-        self._chain = None
         if self.halted:
             self.halted = False
             self.counts["resumed"] += 1
         return cmd
-
-    def _resynced(self, seq: int) -> bool:
-        """Whether ``seq``, refused for its sequence alone, completes :data:`RESYNC` in a row
-        each ahead of the one before (then the sequence restarts at it)."""
-        chain = self._chain
-        if chain is not None and 1 <= seq_ahead(seq, chain[0]) <= SEQ_WINDOW:
-            chain = (seq, chain[1] + 1)
-        else:
-            chain = (seq, 1)
-        self._chain = chain
-        if chain[1] < RESYNC:
-            return False
-        self.counts["resynced"] += 1
-        return True
 
     def _refuse(self, reason: str) -> None:
         self.counts[reason] += 1
@@ -333,7 +301,7 @@ class Bridge:
             self.halted = True
             self.counts["watchdog_halts"] += 1
             self.trips.append((self._silence, silence))
-            self.last_seq, self._chain = None, None
+            self.sequence.restart()
         self._silence = silence
         return self.halted
 
@@ -379,367 +347,6 @@ class Bridge:
         self.sock.close()
 
     def __enter__(self) -> "Bridge":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-SLIP = 0.01
-"""[s] a loop this far behind its schedule slips: the schedule restarts from now (a burst of
-ticks to catch up would send the client a burst of old states)."""
-
-
-class Pacer:
-    """Holds a loop to one tick per ``dt`` [s] of wall clock (sleeps; never busy-waits).
-
-    A loop more than ``slip`` [s] behind (a busy machine) does not run ticks back to back
-    to catch up: its schedule restarts from now, the time lost counted in ``slipped`` [s]
-    and ``slips``; the simulation then runs behind the wall clock by that much."""
-
-    def __init__(self, dt: float, enabled: bool = True, slip: float = SLIP):
-        self.dt, self.enabled, self.slip = dt, enabled, slip
-        self._t0: float | None = None
-        self.late = 0  # ticks that started after their deadline
-        self.slips = 0
-        self.slipped = 0.0
-
-    def start_of(self, k: int) -> float | None:
-        """The scheduled wall-clock start [s, perf_counter] of tick ``k`` (None before the
-        schedule starts, at the end of tick 1)."""
-        return None if self._t0 is None else self._t0 + (k - 1) * self.dt
-
-    def wait(self, k: int) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if self._t0 is None:
-            self._t0 = now - k * self.dt
-        delay = self._t0 + k * self.dt - now
-        if delay > 0:
-            time.sleep(delay)
-            return
-        self.late += 1
-        if -delay > self.slip:
-            self._t0 = now - k * self.dt
-            self.slips += 1
-            self.slipped += -delay
-
-
-def _step_towards(current: np.ndarray, target: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """``current`` moved towards ``target`` by at most ``limit`` per component."""
-    return current + np.clip(target - current, -limit, limit)
-
-
-class Reading(NamedTuple):
-    """One tick's read-outs of the PSM, each read once and shared by the checks, the state
-    packet and a wire format that says more (the CRTK queries of :class:`~tissuesim.teleop.
-    crtk.PSM`)."""
-
-    js: object  # measured_js
-    cp: np.ndarray  # measured_cp, 4 x 4
-    cf: np.ndarray  # measured_cf [N, N m]
-    psm: object
-
-    def measured_js(self):
-        return self.js
-
-    def measured_cp(self) -> np.ndarray:
-        return self.cp
-
-    def measured_cf(self) -> np.ndarray:
-        return self.cf
-
-    def setpoint_js(self):
-        return self.psm.setpoint_js()
-
-
-class PSMBridge:
-    """Serve a session's PSM over ``bridge`` (the controller of a
-    :class:`~tissuesim.drivers.teleop.CRTKDriver`).
-
-    Besides the checks of every command, the set-point of servo_cp and servo_jp goes deeper
-    only as the teleoperation's slave does (:class:`~tissuesim.teleop.limits.Guard`, counted
-    in :attr:`guard`): never below the box's floor (the tissue's measured depth, for
-    ``tissuesim serve``), slowing down over the last millimetre before it so that the arm
-    stops there rather than running past it, and no deeper while the tool measures the
-    servo_cf force limit (:attr:`BridgeLimits.force`)."""
-
-    def __init__(self, bridge: Bridge):
-        self.bridge, self.limits = bridge, bridge.limits
-        lim = self.limits
-        hx, hy, below, above = lim.box
-        self.guard = Guard(
-            SlaveLimits(
-                depth=below, above=above, lateral=min(hx, hy), force=lim.force, speed=lim.tip_speed
-            )
-        )
-        self.psm = None
-        self.mode = "hold"
-        self.halts: list[float] = []  # simulation times of watchdog halts [s]
-
-    def start(self, psm) -> None:
-        self.psm = psm
-        sc = psm.session.scene
-        lim = self.limits
-        cx, cy = sc.spec.patch_center
-        hx, hy, below, above = lim.box
-        self._lo = np.array([cx - hx, cy - hy, -below])
-        self._hi = np.array([cx + hx, cy + hy, above])
-        self._T_wb = sc.T_world_base
-        self.dt = psm.session.timestep
-        self.pacer = Pacer(self.dt, lim.realtime)
-        self.p = psm.measured_cp()[:3, 3]  # the applied Cartesian set-point [m] (base)
-        self.p_goal = self.p.copy()
-        self.q_goal = psm.q_setpoint.copy()
-        self.q = psm.q_setpoint.copy()
-        self.w = np.zeros(6)  # the applied wrench
-        self.w_goal = np.zeros(6)
-
-    def _depth(self, p_base: np.ndarray) -> float:
-        """[m] below the undeformed surface (world z = 0) of a contact point (base frame)."""
-        return -float(self._T_wb[2, :3] @ p_base + self._T_wb[2, 3])
-
-    def _cap(self, p_base: np.ndarray):
-        """The guard's deepest depth this tick, the set-point at ``p_base`` (base frame)."""
-        return self.guard.cap(self._depth(p_base), self.psm.session.tool_force, self.dt)
-
-    def _limited(self) -> None:
-        self.bridge.counts["rate_limited"] += 1
-        self.bridge.flags |= FLAG_LIMITED
-
-    def _in_box_base(self, p_base: np.ndarray) -> bool:
-        p = self._T_wb[:3, :3] @ p_base + self._T_wb[:3, 3]
-        return bool(np.all(p >= self._lo) and np.all(p <= self._hi))
-
-    def in_range(self, cmd: Command) -> bool:
-        v = np.array(cmd.values)
-        if np.any(np.abs(v) > 1e3):  # no command is near a kilometre or kilonewton
-            return False
-        lim, arm = self.limits, self.psm.arm
-        if cmd.kind == "servo_cp":
-            return self._in_box_base(v[:3]) and not np.any(v[3:])
-        if cmd.kind == "servo_jp":
-            if np.any(v < arm.lower) or np.any(v > arm.upper):
-                return False
-            return self._in_box_base(arm.fk(v)[:3, 3])
-        if cmd.kind == "servo_cf":
-            return bool(np.linalg.norm(v[:3]) <= lim.force and np.linalg.norm(v[3:]) <= lim.torque)
-        return cmd.kind == "hold"
-
-    def __call__(self, psm, k: int) -> None:
-        b = self.bridge
-        cmd = b.receive(self.in_range)
-        if cmd is not None:
-            self._accept(cmd)
-        if b.check_watchdog():
-            if self.mode != "halted":
-                self.halts.append(k * self.dt)
-                self._hold_here()
-                self.mode = "halted"
-        else:
-            self._drive(psm)
-        now = Reading(psm.measured_js(), psm.measured_cp(), psm.measured_cf(), psm)
-        tip = now.cp[:3, 3]
-        if not self._in_box_base(tip) and self.mode not in ("hold", "halted"):
-            b.counts["workspace_halts"] += 1
-            self._hold_here()
-        b.send(k * self.dt, tip, now.cf[:3], now.js.position, psm=now)
-        self.pacer.wait(k)
-
-    def _accept(self, cmd: Command) -> None:
-        v = np.array(cmd.values)
-        self.bridge.ack = cmd.seq
-        if cmd.kind == "servo_cp":
-            if self.mode != "servo_cp":
-                self.p = self.psm.setpoint_cp()[:3, 3]
-            self.p_goal, self.mode = v[:3], "servo_cp"
-        elif cmd.kind == "servo_jp":
-            if self.mode != "servo_jp":
-                self.q = self.psm.q_setpoint.copy()
-            self.q_goal, self.mode = v, "servo_jp"
-        elif cmd.kind == "servo_cf":
-            if self.mode != "servo_cf":
-                self.w = np.zeros(6)
-            self.w_goal, self.mode = v, "servo_cf"
-        else:
-            self._hold_here()
-
-    def _hold_here(self) -> None:
-        self.psm.hold()
-        self.mode = "hold"
-
-    def _drive(self, psm) -> None:
-        lim, dt = self.limits, self.dt
-        if self.mode == "servo_cp":
-            step = self.p_goal - self.p
-            dist = float(np.linalg.norm(step))
-            reach = lim.tip_speed * dt
-            if dist > reach:
-                step *= reach / dist
-                self._limited()
-            p = self.p + step
-            deepest = self.guard.held(self._depth(p), self._cap(self.p))
-            if deepest < self._depth(p):  # up along world z, to the guard's depth
-                p = p + self._T_wb[2, :3] * (self._depth(p) - deepest)
-                self.bridge.flags |= FLAG_LIMITED
-            step, self.p = p - self.p, p
-            psm.servo_cp(self.p, step / dt)
-        elif self.mode == "servo_jp":
-            limit = np.array(lim.joint_speed) * dt
-            q = _step_towards(self.q, self.q_goal, limit)
-            if np.any(q != self.q_goal):
-                self._limited()
-            q = self._guarded(psm, q)
-            if not self._in_box_base(psm.arm.fk(q)[:3, 3]):
-                self.bridge.counts["workspace_halts"] += 1
-                self._hold_here()
-                return
-            psm.servo_jp(q, (q - self.q) / dt)
-            self.q = q
-        elif self.mode == "servo_cf":
-            limit = np.full(6, lim.force_rate * dt)
-            limit[3:] = lim.force_rate * dt * lim.torque / lim.force
-            self.w = _step_towards(self.w, self.w_goal, limit)
-            psm.servo_cf(self.w)
-
-    def _guarded(self, psm, q: np.ndarray) -> np.ndarray:
-        """The joint step from the set-point towards ``q`` shortened to the guard's depth
-        (linearly in the joints; if the arm's curvature still takes it deeper, no step)."""
-        p0 = psm.arm.fk(self.q)[:3, 3]
-        d0, d1 = self._depth(p0), self._depth(psm.arm.fk(q)[:3, 3])
-        deepest = self.guard.held(d1, self._cap(p0))
-        if d1 <= deepest:
-            return q
-        self.bridge.flags |= FLAG_LIMITED
-        q = self.q + (q - self.q) * max(0.0, (deepest - d0) / (d1 - d0))
-        return q if self._depth(psm.arm.fk(q)[:3, 3]) <= deepest + 1e-12 else self.q.copy()
-
-
-class UDPMaster:
-    """An external master over ``bridge``: ``master`` packets give the handle's position
-    (master frame, from its start; pressing along -z); each tick the force to render goes
-    back. Same attributes as the operator model (``travel``, ``rate``, ``x``, ``y``,
-    ``phase``, ``done``, :meth:`step`). On a watchdog halt the handle is held where it
-    was, so the slave holds too; the state packets say ``halted`` until the client
-    resumes (any new sequence), and the handle then moves to its new position at the
-    handle's speed limit. Whatever the packets say, the slave's target is cut by the
-    loop's :class:`~tissuesim.teleop.limits.Guard` (the workspace box, the tissue's
-    measured depth, the felt-force limit)."""
-
-    phase = "press"
-    done = False
-    has_phases = False  # its hold is read from the trace (tissuesim.teleop.stability)
-
-    def __init__(self, bridge: Bridge, device: DeviceSpec, dt: float):
-        self.bridge, self.device, self.dt = bridge, device, dt
-        self.limits = bridge.limits
-        self.travel = self.rate = self.x = self.y = 0.0
-        self._goal = np.zeros(3)  # the newest handle position [m]
-        self._pos = np.zeros(3)
-        self.pacer = Pacer(dt, bridge.limits.realtime)
-        self.k = 0
-        self.loop = None
-        self.halts: list[float] = []  # simulation times of watchdog halts [s]
-        self._cuts = 0
-
-    def attach(self, loop) -> None:
-        """The loop it masters (for the slave's state in the state packets)."""
-        self.loop = loop
-
-    def in_range(self, cmd: Command) -> bool:
-        v, t = cmd.values, self.device.travel  # plain floats: this runs for every datagram
-        return (
-            cmd.kind == "master"
-            and abs(v[0]) <= t
-            and abs(v[1]) <= t
-            and abs(v[2]) <= t
-            and not (v[3] or v[4] or v[5])
-        )
-
-    def step(self, push: float, fx: float = 0.0, fy: float = 0.0) -> None:
-        self.k += 1
-        b = self.bridge
-        cmd = b.receive(self.in_range)
-        if cmd is not None:
-            b.ack = cmd.seq
-            self._goal = np.array(cmd.values[:3])
-        was = b.halted
-        if b.check_watchdog():
-            if not was:
-                self.halts.append(self.k * self.dt)
-            self._goal = self._pos.copy()
-        limit = np.full(3, self.limits.master_speed * self.dt)
-        pos = _step_towards(self._pos, self._goal, limit)
-        if np.any(pos != self._goal):
-            b.counts["rate_limited"] += 1
-            b.flags |= FLAG_LIMITED
-        if self.loop is not None:  # the slave's guard cut a target (the tick before)
-            cuts = sum(self.loop.guard.counts.values())
-            if cuts != self._cuts:
-                self._cuts = cuts
-                b.flags |= FLAG_LIMITED
-        if not self.device.lateral:
-            pos[0] = pos[1] = 0.0
-        old = -self._pos[2]
-        self._pos = pos
-        self.travel, self.x, self.y = -pos[2], pos[0], pos[1]
-        self.rate = (self.travel - old) / self.dt
-        depth, force = self.loop.slave if self.loop is not None else (0.0, 0.0)
-        b.send(self.k * self.dt, (0.0, 0.0, -depth), (0.0, 0.0, force), (0.0,) * 6, (fx, fy, push))
-        self.pacer.wait(self.k)
-
-
-class BridgeClient:
-    """A client of the bridge (what an external process does; the tests use it).
-
-    Args:
-        address: the bridge's (host, port).
-        timeout: how long :meth:`state` waits for a packet [s].
-    """
-
-    def __init__(self, address, timeout: float = 0.5):
-        self.address = address
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.timeout = timeout
-        self.sock.settimeout(timeout)
-        self.seq = 0
-
-    def send(self, kind: str, values=(0.0,) * 6) -> None:
-        self.seq += 1
-        self.sock.sendto(encode_command(kind, self.seq, values), self.address)
-
-    def send_raw(self, data: bytes) -> None:
-        self.sock.sendto(data, self.address)
-
-    def state(self) -> State | None:
-        """The next state packet (None on timeout or a bad packet)."""
-        try:
-            data = self.sock.recv(MAX_DATAGRAM)
-        except (TimeoutError, OSError):
-            return None
-        return decode_state(data)
-
-    def drain(self) -> State | None:
-        """The newest state packet waiting (None if none)."""
-        newest = None
-        self.sock.setblocking(False)
-        try:
-            while True:
-                try:
-                    data = self.sock.recv(MAX_DATAGRAM)
-                except (BlockingIOError, InterruptedError, OSError):
-                    break
-                newest = decode_state(data) or newest
-        finally:
-            self.sock.settimeout(self.timeout)
-        return newest
-
-    def close(self) -> None:
-        self.sock.close()
-
-    def __enter__(self) -> "BridgeClient":
         return self
 
     def __exit__(self, *exc) -> None:

@@ -30,11 +30,15 @@ outside the joint limits are refused (:class:`~tissuesim.errors.KinematicsError`
 """
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tissuesim.drivers.servo import ArmServo
+from tissuesim.drivers.actuator import Actuator
 from tissuesim.errors import KinematicsError, SceneError
+
+if TYPE_CHECKING:
+    from tissuesim.session import Session
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,17 +58,17 @@ class PSM:
     Build it in a driver's ``start`` (the arm is at home, at rest).
     """
 
-    def __init__(self, session):
+    def __init__(self, session: "Session"):
         sc = session.scene
         if sc.arm is None or not sc.arm.rcm:
             raise SceneError("the CRTK PSM interface needs the scene's arm to be 'psm'")
         self.session, self.arm, self.model, self.data = session, sc.arm, session.model, session.data
-        self.servo = ArmServo(sc, session.model)
+        self.actuator = Actuator.of(session)  # its servos, base transform and contact point
+        self.servo = self.actuator.servo
         self.names = tuple(n.split("/")[-1] for n in sc.joint_names())
         m = session.model
         self._dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in sc.joint_names()])
-        self._T_wb = sc.T_world_base
-        self._R_bw = sc.T_world_base[:3, :3].T
+        self._R_bw = self.actuator.R_bw
         self._tcp = session.tcp
         ft = m.site(sc.ft_site).id
         self._ft_site = ft
@@ -95,7 +99,7 @@ class PSM:
         d = self.data
         T = np.eye(4)
         T[:3, :3] = self._R_bw @ d.site_xmat[self._tcp].reshape(3, 3)
-        T[:3, 3] = self._R_bw @ (d.site_xpos[self._tcp] - self._T_wb[:3, 3])
+        T[:3, 3] = self.actuator.to_base(self.actuator.tip)
         return T
 
     def setpoint_cp(self) -> np.ndarray:
@@ -158,7 +162,7 @@ class PSM:
         """Write the set-point into the servos for the next physics step."""
         d = self.data
         if self.effort is None:
-            self.servo.command(d, self.q_setpoint, self.v_setpoint, self.session.tool_force)
+            self.actuator.set_joints(self.q_setpoint, self.v_setpoint, self.session.tool_force)
         else:
             q = d.qpos[self.servo.qadr]
             d.ctrl[self.servo.act] = q + self.effort / self.servo.kp

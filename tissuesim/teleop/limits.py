@@ -22,12 +22,15 @@ only proposes a target. Before the slave's architecture sees it, :class:`Guard` 
 
 Each tick at which a cut changed the target is counted by its reason
 (:attr:`Guard.counts`), and the deepest target asked for is kept, so that a summary can
-say what happened.
+say what happened. :func:`step_towards` is the bridge's rate limit: a set-point moves
+towards its newest command by at most what the arm can follow each tick.
 """
 
 import math
 from collections import Counter
 from dataclasses import dataclass
+
+import numpy as np
 
 from tissuesim.errors import ParameterError
 
@@ -144,3 +147,9 @@ class Guard:
         else:
             self.counts["speed_limited"] += 1
         return deepest
+
+
+def step_towards(current: np.ndarray, target: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """``current`` moved towards ``target`` by at most ``limit`` per component: a set-point
+    follows its newest command at what the arm (or a master's handle) can follow."""
+    return current + np.clip(target - current, -limit, limit)

@@ -8,7 +8,7 @@ Command (client to bridge), :data:`COMMAND_SIZE` = 68 bytes::
     5      1    uint8   kind    1 servo_cp, 2 servo_jp, 3 servo_cf, 4 master, 5 hold
     6      2    uint16  flags   0 (reserved)
     8      4    uint32  seq     increasing per client, modulo 2^32 (the bridge's rule:
-                                tissuesim.teleop.bridge, SEQ_WINDOW and RESYNC)
+                                tissuesim.teleop.sequence, SEQ_WINDOW and RESYNC)
     12     4    uint32  0       (reserved, keeps the doubles aligned)
     16     48   float64 values[6]
     64     4    uint32  crc32 of bytes 0..63 (zlib.crc32)

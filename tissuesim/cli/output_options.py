@@ -1,6 +1,8 @@
-"""Command-line pieces shared by the subcommands: protocol options, the output options
-(declared once here, checked before any work) and the run's warnings; the measured-range
-and sample-budget rules are the jobs' (:mod:`tissuesim.jobs`), re-exported here."""
+"""The output options of every command (``--out --plot --no-plot --json --rerun``):
+declared once here, and every target checked before any work starts
+(:func:`tissuesim.outputs.check_output`); the checked outputs are then written in one
+:class:`tissuesim.outputs.Transaction`. Also the run's stderr warnings and the rerun
+``stream`` callback, which is where a stop signal swallowed in native code surfaces."""
 
 import contextlib
 import os
@@ -10,152 +12,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tissuesim import rerun_log
-from tissuesim.errors import OptionError, OutputError, ProtocolError
-from tissuesim.io import Transaction, check_folder, check_output, check_stop, is_stream
-
-# the job's rules, owned by tissuesim.jobs; re-exported for the commands that use them
-from tissuesim.jobs.protocol import MAX_SAMPLES as MAX_SAMPLES
-from tissuesim.jobs.protocol import Protocol as Protocol
-from tissuesim.jobs.protocol import check_samples as check_samples
-from tissuesim.jobs.protocol import read_history as read_history
-from tissuesim.jobs.validity import check_range as check_range
-from tissuesim.jobs.validity import describe_range as describe_range
-from tissuesim.jobs.validity import range_violations as range_violations
-from tissuesim.units import parameter_dimension, parse_quantity, si_unit
+from tissuesim.errors import OptionError, OutputError
+from tissuesim.outputs import Transaction, check_folder, check_output, is_stream
+from tissuesim.stopping import check_stop
 
 DEFAULT_DIR = Path("tissuesim-out")
 """Folder of the default outputs, created only when a default path is used."""
 
 PLOT_SUFFIXES = (".png",)
 
-# --------------------------------------------------------------- protocol
-DEFAULTS = {"protocol": "ramp-hold", "depth": "4mm", "rate": "100mm/min", "cycles": 3, "dt": "1ms"}
-APPLIES = {
-    "step": ("depth", "hold", "dt"),
-    "ramp": ("depth", "rate", "dt"),
-    "ramp-hold": ("depth", "rate", "hold", "dt"),
-    "cycle": ("depth", "rate", "hold", "cycles", "dt"),
-    "file": ("file",),
-}
-"""The protocol options each protocol reads; any other one given is an error."""
 
-
-def add_protocol_args(p, hold: str, kinds: tuple[str, ...], dt: bool = True) -> None:
-    """``--protocol --depth --rate --hold --cycles [--dt] --file``; ``hold`` is the default
-    hold of this command. Defaults are applied in :func:`protocol`, so that an option given
-    where it has no effect can be refused."""
-    pr = p.add_argument_group("protocol")
-    pr.add_argument(
-        "--protocol",
-        choices=list(kinds),
-        help=f"indentation protocol (default {DEFAULTS['protocol']})",
-    )
-    pr.add_argument("--depth", help=f"indentation depth, > 0 (default {DEFAULTS['depth']})")
-    pr.add_argument(
-        "--rate", help=f"loading (and unloading) rate, > 0 (default {DEFAULTS['rate']})"
-    )
-    pr.add_argument(
-        "--hold",
-        help=f"time held at depth (default {hold}; cycle: dwell at full depth and after the "
-        "last cycle, default 0s)",
-    )
-    if "cycle" in kinds:
-        pr.add_argument(
-            "--cycles",
-            type=int,
-            help=f"loading-unloading cycles (cycle; default {DEFAULTS['cycles']})",
-        )
-    if dt:
-        pr.add_argument("--dt", help=f"sample period, > 0 (default {DEFAULTS['dt']})")
-    pr.add_argument(
-        "--file",
-        help="depth history (--protocol file; default none): SI CSV time_s,depth_m or a "
-        "testing-machine export (Time (s), Compression (mm)), the files 'fit --curve' reads",
-    )
-    p.set_defaults(default_hold=hold)
-
-
-def protocol(args) -> Protocol:
-    """The protocol the options describe; an option the protocol does not read is an error."""
-    kind = args.protocol or DEFAULTS["protocol"]
-    given = [
-        n
-        for n in ("depth", "rate", "hold", "cycles", "dt", "file")
-        if getattr(args, n, None) is not None
-    ]
-    for name in given:
-        if name not in APPLIES[kind]:
-            if name == "file":
-                raise OptionError("--file is read only with --protocol file")
-            raise OptionError(f"--{name} has no effect with --protocol {kind}")
-    if kind == "file":
-        if not args.file:
-            raise OptionError("--protocol file needs --file PATH")
-        return Protocol("file", file=args.file)
-
-    def quantity(name: str, dimension: str, default: str, strict: bool = True) -> float:
-        text = getattr(args, name)
-        text = default if text is None else text
-        value = parse_quantity(text, dimension, f"--{name}")
-        if not (value > 0 if strict else value >= 0):
-            raise ProtocolError(f"--{name} must be {'>' if strict else '>='} 0, got {text!r}")
-        return value
-
-    depth = quantity("depth", "length", DEFAULTS["depth"])
-    rate = quantity("rate", "rate", DEFAULTS["rate"]) if "rate" in APPLIES[kind] else None
-    hold = None
-    if "hold" in APPLIES[kind]:
-        default_hold = "0s" if kind == "cycle" else args.default_hold
-        hold = quantity("hold", "time", default_hold, strict=kind == "step")
-    cycles = None
-    if kind == "cycle":
-        cycles = DEFAULTS["cycles"] if args.cycles is None else args.cycles
-        if cycles < 1:
-            raise ProtocolError(f"--cycles must be >= 1, got {cycles}")
-    return Protocol(kind, depth, rate, hold, cycles)
-
-
-def sample_period(args) -> float:
-    """``--dt`` [s] (default 1 ms)."""
-    dt = parse_quantity(args.dt or DEFAULTS["dt"], "time", "--dt")
-    if not dt > 0:
-        raise ProtocolError(f"--dt must be > 0, got {args.dt!r}")
-    return dt
-
-
-def streamer(log: rerun_log.Recorder):
-    """The ``stream`` callback of a run that logs to ``log``: it checks for a stop signal
-    first, because one swallowed inside native code (MuJoCo, numba) only surfaces here,
-    then, for a live viewer (spawn, serve), logs what the growing recording holds beyond
-    the last call. A saved recording is logged once, from the finished run, by the caller
-    (``log.palpation(rec)``): every call costs milliseconds (0.7 s of the main job's 4.5 s
-    when it streamed into its file)."""
-    live = log.target.mode in ("spawn", "serve")
-
-    def stream(partial) -> None:
-        check_stop()
-        if live:
-            log.palpation(partial)
-
-    return stream
-
-
-def warn(line: str) -> None:
-    """Print a warning line on stderr (nothing for "")."""
-    if line:
-        print(line, file=sys.stderr)
-
-
-# --------------------------------------------------------------- parameters
-def param_unit(name: str, per_area: bool = False) -> str:
-    """SI unit of a model parameter for people to read, e.g. ``N/m``, ``Ns/m``, ``1/m``;
-    ``per_area``: of its specific value (Eq. 4.10), e.g. ``N/m/m^2`` (as 'tissuesim
-    tissues' writes it)."""
-    unit = si_unit(parameter_dimension(name))
-    return unit + "/m^2" if per_area else unit
-
-
-# ------------------------------------------------------------------ outputs
 def add_json_arg(p, what: str = "the summary") -> None:
     p.add_argument(
         "--json", action="store_true", help=f"print {what} as JSON on stdout (default: text)"
@@ -242,7 +108,7 @@ def outputs(args, inputs: tuple[str | None, ...] = ()) -> Outputs:
     """The outputs the options ask for, every one checked before any work.
 
     Refused: ``--no-plot`` with ``--plot``; a target that cannot be written (see
-    :func:`tissuesim.io.check_output`); two outputs naming one file; an output
+    :func:`tissuesim.outputs.check_output`); two outputs naming one file; an output
     naming one of ``inputs``. ``tissuesim-out/`` is created later, and only when a
     default path is used.
     """
@@ -315,3 +181,26 @@ def _check_default_dir() -> None:
 
 def _same(a: Path, b: Path) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
+
+
+def streamer(log: rerun_log.Recorder):
+    """The ``stream`` callback of a run that logs to ``log``: it checks for a stop signal
+    first, because one swallowed inside native code (MuJoCo, numba) only surfaces here,
+    then, for a live viewer (spawn, serve), logs what the growing recording holds beyond
+    the last call. A saved recording is logged once, from the finished run, by the caller
+    (``log.palpation(rec)``): every call costs milliseconds (0.7 s of the main job's 4.5 s
+    when it streamed into its file)."""
+    live = log.target.mode in ("spawn", "serve")
+
+    def stream(partial) -> None:
+        check_stop()
+        if live:
+            log.palpation(partial)
+
+    return stream
+
+
+def warn(line: str) -> None:
+    """Print a warning line on stderr (nothing for "")."""
+    if line:
+        print(line, file=sys.stderr)

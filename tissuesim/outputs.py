@@ -1,9 +1,12 @@
-"""Files at the edge: SI force-curve CSVs and atomic output.
+"""Output files, written together or not at all.
 
 Every output is written to a temporary file beside its destination and renamed
 into place, so an error never leaves a half-written file behind. Character
 devices and FIFOs (``/dev/null``, a pipe) are written in place, never renamed
-over; a failed write (no space left, ``/dev/full``) is an error.
+over; a failed write (no space left, ``/dev/full``) is an error. The temporaries
+are registered with :mod:`tissuesim.stopping`, which deletes them when a signal
+stops the run. Also here: the checks of output targets before a run, and CSV and
+strict-JSON writers.
 """
 
 import contextlib
@@ -12,24 +15,12 @@ import os
 import stat
 import tempfile
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tissuesim.errors import DataFileError, OutputError, ProtocolError
-
-SI_HEADER = ("time_s", "depth_m", "force_N")
-
-
-@dataclass(frozen=True, eq=False)
-class Curve:
-    """A force curve: times [s], depths [m], forces [N] (``f`` may be None)."""
-
-    t: np.ndarray
-    x: np.ndarray
-    f: np.ndarray | None
-    source: str = ""
+from tissuesim.errors import OutputError
+from tissuesim.stopping import add_temporary, check_stop, forget_temporary, remove_temporary
 
 
 class Transaction:
@@ -55,7 +46,7 @@ class Transaction:
             raise OutputError(f"{dest}: cannot create a file in {folder} ({_why(exc)})") from None
         os.close(fd)
         tmp = Path(name)
-        _TEMPORARIES.add(tmp)
+        add_temporary(tmp)
         self._pending.append((tmp, dest))
         return tmp
 
@@ -77,7 +68,7 @@ class Transaction:
     def discard(self) -> None:
         """Delete every temporary file still pending."""
         for tmp, _ in self._pending:
-            _remove(tmp)
+            remove_temporary(tmp)
         self._pending.clear()
 
     def __enter__(self) -> "Transaction":
@@ -106,55 +97,6 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             raise OutputError(f"{path}: cannot write ({_why(exc)})") from None
 
 
-_TEMPORARIES: set[Path] = set()
-_STOPPED: list[int] = []
-
-
-class Interrupted(BaseException):
-    """A signal (SIGINT, SIGTERM) stopped the run: its outputs are discarded.
-
-    A BaseException, like KeyboardInterrupt, so that no ``except Exception`` keeps
-    the run going. Libraries may re-raise it with another message (dm_control's
-    MJCF parser does): :func:`stop_signal` tells which signal it was.
-    """
-
-
-def stop(signum: int) -> None:
-    """Stop the run (from a signal handler): raise :class:`Interrupted` now, and again at
-    the next commit in case the first one was swallowed (an exception raised inside a
-    C callback, e.g. while numba compiles, is only reported, not propagated)."""
-    _STOPPED.append(signum)
-    raise Interrupted(signum)
-
-
-def stop_signal() -> int | None:
-    """The signal that asked the run to stop, if any."""
-    return _STOPPED[0] if _STOPPED else None
-
-
-def check_stop() -> None:
-    """Raise :class:`Interrupted` if a stop was requested (for long loops to call)."""
-    if _STOPPED:
-        raise Interrupted(_STOPPED[0])
-
-
-def clear_stop() -> None:
-    """Forget a stop request (a new run, or Ctrl-C that only ended a prompt)."""
-    _STOPPED.clear()
-
-
-def remove_temporaries() -> None:
-    """Delete every temporary output still on disk (after an interrupt or SIGTERM)."""
-    for tmp in list(_TEMPORARIES):
-        _remove(tmp)
-
-
-def _remove(tmp: Path) -> None:
-    _TEMPORARIES.discard(tmp)
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(tmp)
-
-
 def _replace(tmp: Path, dest: Path) -> None:
     """Rename ``tmp`` over ``dest``, which must be absent or a regular file."""
     if dest.exists() and not dest.is_file():
@@ -164,7 +106,7 @@ def _replace(tmp: Path, dest: Path) -> None:
         os.replace(tmp, dest)
     except OSError as exc:
         raise OutputError(f"{dest}: cannot write ({_why(exc)})") from None
-    _TEMPORARIES.discard(tmp)
+    forget_temporary(tmp)
 
 
 def _fsync(tmp: Path, dest: Path) -> None:
@@ -316,143 +258,3 @@ def write_json(path: str | Path, obj) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp:
         tmp.write_text(json.dumps(obj, indent=2) + "\n")
-
-
-def read_si_curve(path: str | Path, require_force: bool = True) -> Curve:
-    """Read a ``time_s,depth_m,force_N`` CSV (the format ``simulate`` writes).
-
-    Extra columns are ignored; ``force_N`` may be absent when not required.
-
-    Raises:
-        DataFileError: missing file or column, non-numeric or empty data.
-        ProtocolError: NaN/inf values or time not strictly increasing.
-    """
-    p, lines = _read_lines(path)
-    if not lines:
-        raise DataFileError(f"{p}: file is empty")
-    needed = SI_HEADER if require_force else SI_HEADER[:2]
-    present = [c.strip() for c in lines[0].split(",")]
-    wanted = {name: 1.0 for name in SI_HEADER if name in needed or name in present}
-    data = _columns(p, lines, 0, wanted, f"header must contain {','.join(needed)}")
-    return Curve(t=data["time_s"], x=data["depth_m"], f=data.get("force_N"), source=str(p))
-
-
-# measured-machine format: metadata lines, then "Time (s),Compression (mm),Load (N),..."
-_MEASURED_COLUMNS = {"Time (s)": 1.0, "Compression (mm)": 1e-3, "Load (N)": 1.0}
-
-
-def read_measured_curve(path: str | Path, require_force: bool = True) -> Curve:
-    """Read a testing-machine export (e.g. the shared Ecoflex 00-30 ramp), converted to SI.
-
-    Metadata lines before the header are skipped; the header must hold the
-    columns ``Time (s)``, ``Compression (mm)`` (positive = compressing) and
-    ``Load (N)`` (positive = compressive; may be absent when not required: a depth
-    history). Depth is converted mm -> m.
-
-    Raises:
-        DataFileError: no header with those columns, non-numeric data, too few rows.
-        ProtocolError: NaN/inf values or time not strictly increasing.
-    """
-    p, lines = _read_lines(path)
-    start = next((i for i, line in enumerate(lines) if line.startswith("Time (s)")), None)
-    if start is None:
-        raise DataFileError(
-            f"{p}: no header with columns {', '.join(_MEASURED_COLUMNS)} (measured-machine format)"
-        )
-    wanted = dict(_MEASURED_COLUMNS)
-    present = [c.strip() for c in lines[start].split(",")]
-    if not require_force and "Load (N)" not in present:
-        del wanted["Load (N)"]
-    data = _columns(p, lines, start, wanted, "measured-machine format")
-    return Curve(
-        t=data["Time (s)"], x=data["Compression (mm)"], f=data.get("Load (N)"), source=str(p)
-    )
-
-
-def read_curve(path: str | Path, require_force: bool = True) -> Curve:
-    """Read a measured force curve in either format, told apart by its first line.
-
-    ``time_s,...`` starts an SI CSV (:func:`read_si_curve`); anything else is
-    taken for a testing-machine export (:func:`read_measured_curve`). Without
-    ``require_force`` the force column may be absent (a depth history: ``f`` None).
-    """
-    p, lines = _read_lines(path)
-    if not lines:
-        raise DataFileError(f"{p}: file is empty")
-    if lines[0].lstrip().startswith("time_s"):
-        return read_si_curve(p, require_force)
-    if not any(line.startswith("Time (s)") for line in lines):
-        si = ",".join(SI_HEADER if require_force else SI_HEADER[:2])
-        machine = ",".join(_MEASURED_COLUMNS if require_force else list(_MEASURED_COLUMNS)[:2])
-        raise DataFileError(
-            f"{p}: neither an SI CSV (first line {si}) nor a testing-machine export (a header "
-            f"line {machine}); its first line is {lines[0][:40]!r}"
-        )
-    return read_measured_curve(p, require_force)
-
-
-def _read_lines(path: str | Path) -> tuple[Path, list[str]]:
-    """The file's non-blank lines, or one clear error."""
-    p = Path(path)
-    if not p.is_file():
-        raise DataFileError(f"{p}: no such file")
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{p}: cannot read ({exc})") from None
-    return p, [line for line in text.splitlines() if line.strip()]
-
-
-def _columns(
-    p: Path, lines: list[str], start: int, wanted: dict[str, float], hint: str
-) -> dict[str, np.ndarray]:
-    """Columns ``wanted`` (name -> factor to SI) below the header at ``lines[start]``.
-
-    The first wanted column is time: it must increase strictly. Line numbers
-    in messages count non-blank lines from 1.
-    """
-    header = [c.strip() for c in lines[start].split(",")]
-    missing = [c for c in wanted if c not in header]
-    if missing:
-        raise DataFileError(
-            f"{p}: missing column {missing[0]!r} ({hint}; found {','.join(header)})"
-        )
-    rows = [line.split(",") for line in lines[start + 1 :]]
-    if len(rows) < 2:
-        raise DataFileError(f"{p}: needs at least 2 data rows, found {len(rows)}")
-    first = start + 2  # line number of the first data row
-    data = {}
-    for name, factor in wanted.items():
-        j = header.index(name)
-        values = []
-        for i, row in enumerate(rows, start=first):
-            try:
-                values.append(float(row[j]) * factor)
-            except (ValueError, IndexError):
-                cell = row[j].strip() if j < len(row) else ""
-                raise DataFileError(
-                    f"{p}: line {i}, column {name!r}: {cell!r} is not a number"
-                ) from None
-        values = np.array(values)
-        if not np.all(np.isfinite(values)):
-            i = int(np.argmax(~np.isfinite(values))) + first
-            raise ProtocolError(f"{p}: line {i}, column {name!r} is not finite")
-        data[name] = values
-    time_name = next(iter(wanted))
-    if not np.all(np.diff(data[time_name]) > 0):
-        i = int(np.argmax(np.diff(data[time_name]) <= 0)) + first + 1
-        raise ProtocolError(f"{p}: line {i}: {time_name} does not increase strictly")
-    return data
-
-
-def describe_curve(curve: Curve) -> dict:
-    """What a reader read: rows, duration [s], median sampling rate [Hz], peaks [N], [m]."""
-    dt = np.diff(curve.t)
-    return {
-        "file": curve.source,
-        "rows": int(curve.t.size),
-        "duration_s": float(curve.t[-1] - curve.t[0]),
-        "sampling_rate_Hz": float(1.0 / np.median(dt)),
-        "peak_force_N": None if curve.f is None else float(np.max(np.abs(curve.f))),
-        "peak_depth_m": float(np.max(curve.x)),
-    }
