@@ -171,6 +171,22 @@ def test_palpation_moves_only_along_the_shaft(psm_arm):
         assert np.linalg.norm(p - (p @ u) * u) <= 1e-15  # on the line through the RCM (2.8e-17)
 
 
+@pytest.mark.parametrize("name", ["psm", "ur5"])
+def test_a_path_that_holds_and_returns_is_followed_at_every_sample(name):
+    """Held points are planned once: every sample still reaches its point, a hold keeps
+    its joints, and a point met again after a move (a cycle) is reached again."""
+    a = arms.load(name)
+    p0 = a.fk(a.home)[:3, 3]
+    down = np.linspace(0.0, 0.004, 40)
+    depth = np.concatenate([down, np.full(300, 0.004), down[::-1], np.zeros(50), down])
+    path = p0 - depth[:, None] * np.array([0.0, 0.0, 1.0])
+    plan = a.plan_path(np.arange(len(depth)) * 1e-3, path, a.home)
+    for q, p in zip(plan.q, path, strict=True):
+        assert np.linalg.norm(a.fk(q)[:3, 3] - p) <= 1e-7  # the plan's own bound
+    assert np.all(plan.q[40:340] == plan.q[40])  # the hold: one solution
+    assert np.array_equal(plan.p_tcp_base, path) and len(plan.q) == len(path)
+
+
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_lab_arms_mujoco_equals_pinocchio(name):
     a = arms.load(name)

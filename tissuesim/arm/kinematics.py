@@ -221,9 +221,14 @@ class Arm:
         Raises:
             UnreachableError: a sample of the path cannot be reached.
         """
-        ps = np.asarray(p_tcp_base, dtype=float)
+        path = np.asarray(p_tcp_base, dtype=float)
         q = self.home if q0 is None else self.check(q0)
         R = self.fk(q)[:3, :3] if keep_orientation else None
+        # a held point repeats for thousands of samples: each run of equal samples is
+        # solved once (the main job's 10 s hold: 12 700 samples, 2 700 distinct)
+        starts = np.ones(len(path), dtype=bool)
+        starts[1:] = np.any(path[1:] != path[:-1], axis=1)
+        ps = path[starts]
         n = ps.shape[0]
         knots = np.unique(np.concatenate([np.arange(0, n, max(stride, 1)), [n - 1]]))
         qk = np.empty((knots.size, self.nq))
@@ -234,7 +239,7 @@ class Arm:
         for k in range(n):
             if np.linalg.norm(self.fk(qs[k])[:3, 3] - ps[k]) > 1e-7:
                 qs[k] = self.ik(ps[k], qs[k], R, active, tol=tol, restarts=0)
-        return Trajectory(np.asarray(t, dtype=float), qs, ps)
+        return Trajectory(np.asarray(t, dtype=float), qs[np.cumsum(starts) - 1], path)
 
     def plan_palpation(
         self,
