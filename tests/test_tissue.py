@@ -267,7 +267,7 @@ def _contact(net, s_history, dt, jumps=()):
 def _assert_same_state(step, driven, nodes=slice(None)):
     """The contact step's element state (of its ``nodes``) is the driven elements':
     depths bit for bit, the rest to the fast pass's exponential (an ulp of ``math.exp``;
-    achieved 4.4e-16)."""
+    achieved 9.4e-16)."""
     assert np.array_equal(step.x[nodes], driven.x0)
     for got, want in (
         (step.force, driven.force),

@@ -60,7 +60,8 @@ compiled kernel behind.
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 _PHI1_SERIES = 0.02
 """|z| below which phi1 is its Taylor series to z^6 (truncation < z^7/40320 = 3e-17)."""
@@ -80,32 +81,52 @@ tripled the cost of every released node."""
 
 
 def _exp_reduced(x: float) -> tuple[float, float]:
-    """``exp(x) = p 2^k`` for ``EXP_MIN <= x <= EXP_MAX``: returns ``(p, k)``.
+    """``exp(x) = p 2^k`` for ``x`` in :data:`FAST_EXP_RANGE`: returns ``(p, k)``.
 
     Cody-Waite reduction ``x = k ln2 + r``, ``|r| <= ln2 / 2``, and the Taylor
-    polynomial of exp(r) to r^13 (truncation below 4e-18 relative): within 1 ulp
-    of ``math.exp``, written as plain arithmetic so that a loop of it vectorises
-    (numba's ``math.exp`` is a scalar library call).
+    polynomial of exp(r) to r^13 (truncation below 4e-18 relative), as
+    ``1 + (r + r^2 q(r))`` with ``q`` by Estrin's scheme (a dependency chain of 8
+    operations where Horner's has 26: the fast pass's loops are bound by that latency,
+    not by their operation count). Within 1 ulp of ``math.exp`` (measured,
+    tests/test_kernel_stiff.py), written as plain arithmetic so that a loop of it
+    vectorises (numba's ``math.exp`` is a scalar library call).
     """
     k = math.floor(x * _INV_LN2 + 0.5)
     r = (x - k * _LN2_HI) - k * _LN2_LO
-    p = 1.0 / 6227020800.0
-    p = p * r + 1.0 / 479001600.0
-    p = p * r + 1.0 / 39916800.0
-    p = p * r + 1.0 / 3628800.0
-    p = p * r + 1.0 / 362880.0
-    p = p * r + 1.0 / 40320.0
-    p = p * r + 1.0 / 5040.0
-    p = p * r + 1.0 / 720.0
-    p = p * r + 1.0 / 120.0
-    p = p * r + 1.0 / 24.0
-    p = p * r + 1.0 / 6.0
-    p = p * r + 0.5
-    p = p * r + 1.0
-    return p * r + 1.0, k
+    r2 = r * r
+    r4 = r2 * r2
+    # q = (e^r - 1 - r) / r^2 = sum of r^n / (n + 2)!, n = 0..11
+    a0 = 1.0 / 2.0 + r * (1.0 / 6.0)
+    a1 = 1.0 / 24.0 + r * (1.0 / 120.0)
+    a2 = 1.0 / 720.0 + r * (1.0 / 5040.0)
+    a3 = 1.0 / 40320.0 + r * (1.0 / 362880.0)
+    a4 = 1.0 / 3628800.0 + r * (1.0 / 39916800.0)
+    a5 = 1.0 / 479001600.0 + r * (1.0 / 6227020800.0)
+    q = (a0 + r2 * a1) + r4 * ((a2 + r2 * a3) + r4 * (a4 + r2 * a5))
+    return 1.0 + (r + r2 * q), k
 
 
 exp_reduced = njit(inline="always", cache=True)(_exp_reduced)
+
+
+@intrinsic
+def _float_from_bits(typingctx, bits):
+    """The float64 whose bit pattern is the int64 ``bits``: a register move, so that a loop
+    that builds ``2^k`` with it vectorises (through an integer array viewed as floats it
+    needed a loop of its own: a store and a load of one address in one iteration stop the
+    loop vectorising)."""
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+
+    return types.float64(types.int64), codegen
+
+
+@njit(inline="always", cache=True)
+def pow2(k):
+    """``2^k``, exactly, for an integer ``-1022 <= k <= 1023`` (the exponent of
+    :func:`exp_reduced`)."""
+    return _float_from_bits((np.int64(k) + 1023) << 52)
 
 
 def _spring(k: float, kappa: float, d: float) -> tuple[float, float, float]:
@@ -137,27 +158,41 @@ def _phi1_series(z: float) -> float:
 
 phi1_series = njit(inline="always", cache=True)(_phi1_series)
 
-_PHI1_DOUBLINGS = 12
-PHI1_STIFF = _PHI1_SERIES * 2.0**_PHI1_DOUBLINGS
-"""-z down to which the fast pass evaluates phi1 by doubling (81.92): a branch whose
-relaxation time is far shorter than the step (the spring-pot's 1 ms branches at 1 ms)."""
+PHI1_STIFF = 600.0
+"""-z down to which the fast pass evaluates phi1 by range reduction (the low end of
+:data:`FAST_EXP_RANGE`): a branch whose relaxation time is far shorter than the step (the
+spring-pot's 1 ms branches at 1 ms)."""
 
 
-def _phi1_doubled(z: float) -> float:
-    """phi1 for ``-PHI1_STIFF < z < _PHI1_SERIES`` as plain arithmetic (no library call,
-    no division: a loop of it vectorises): the series at ``z / 2^12``, then 12 times
-    ``phi1(2y) = phi1(y) (1 + y phi1(y) / 2)`` (exact: ``e^2y - 1 = (e^y - 1)(e^y + 1)``).
-    Within 3 ulp of ``expm1(z) / z`` (measured, tests/test_kernel_stiff.py); the series
-    itself, bit for bit, where ``|z| < _PHI1_SERIES``."""
-    y = z * (1.0 / 2.0**_PHI1_DOUBLINGS)
-    p = phi1_series(y)
-    for _ in range(_PHI1_DOUBLINGS):
-        p = p * (1.0 + 0.5 * y * p)
-        y = y + y
+def _phi1_reduced(z: float) -> float:
+    """phi1 for ``-PHI1_STIFF < z < _PHI1_SERIES`` as plain arithmetic (no library call:
+    a loop of it vectorises; its one division needs ``error_model="numpy"`` in the loop's
+    function): ``e^z - 1 = 2^k (e^r - 1) + (2^k - 1)`` with the reduction of
+    :func:`_exp_reduced`, ``e^r - 1 = r phi1(r)`` and ``phi1(r)`` its Taylor polynomial to
+    r^13 (truncation below 3e-19) by Estrin's scheme; ``2^k - 1`` is exact, the sum does
+    not cancel (``k <= -1`` only where ``z < -ln2 / 2``), so ``phi1(z) = (e^z - 1) / z``
+    is within 2 ulp of ``expm1(z) / z`` (measured, tests/test_kernel_stiff.py; the 12
+    doublings of phi1 this replaces: 3 ulp, at 1.5 times the cost); ``phi1(r)`` itself
+    where ``k = 0``; the series, bit for bit, where ``|z| < _PHI1_SERIES``."""
+    k = math.floor(z * _INV_LN2 + 0.5)
+    r = (z - k * _LN2_HI) - k * _LN2_LO
+    r2 = r * r
+    r4 = r2 * r2
+    # phi1(r) = 1 + r / 2 + r^2 q, q = sum of r^n / (n + 3)!, n = 0..11
+    a0 = 1.0 / 6.0 + r * (1.0 / 24.0)
+    a1 = 1.0 / 120.0 + r * (1.0 / 720.0)
+    a2 = 1.0 / 5040.0 + r * (1.0 / 40320.0)
+    a3 = 1.0 / 362880.0 + r * (1.0 / 3628800.0)
+    a4 = 1.0 / 39916800.0 + r * (1.0 / 479001600.0)
+    a5 = 1.0 / 6227020800.0 + r * (1.0 / 87178291200.0)
+    q = (a0 + r2 * a1) + r4 * ((a2 + r2 * a3) + r4 * (a4 + r2 * a5))
+    g = r * 0.5 + r2 * q  # phi1(r) - 1
+    s = pow2(k)
+    p = 1.0 + g if k == 0 else (s * (r + r * g) + (s - 1.0)) / z
     return phi1_series(z) if abs(z) < _PHI1_SERIES else p
 
 
-phi1_doubled = njit(inline="always", cache=True)(_phi1_doubled)
+phi1_reduced = njit(inline="always", cache=True)(_phi1_reduced)
 
 
 def _phi1(z: float) -> float:
@@ -332,7 +367,7 @@ def trial(x, h, pe, pb, pid, gated, se, sb, force, tangent):
         force[i], tangent[i] = node(i, pid[i], x[i], h, inv_h, pe, pb, gated, se, sb, False)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # a division in a vectorised loop (_phi1_reduced)
 def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratch):
     """The quasi-static surface under an indenter, one step of ``h`` [s].
 
@@ -346,7 +381,7 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
 
     Fast path: every node is first evaluated at ``s``, together, in loops over
     nodes that vectorise (:func:`_fast_pass`: the same arithmetic as
-    :func:`node`, with its own exponential, within 1 ulp). A node is committed
+    :func:`node`, with its own exponential and phi1, within 1 and 2 ulp). A node is committed
     at ``s`` from that evaluation where the node-by-node path would commit it
     there too: loading or holding (``s >= x_old >= 0`` with no branch in
     tension: the force cannot be negative, every spring being compressed and
@@ -360,11 +395,11 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
     not converge.
     """
     inv_h = 1.0 / h if h > 0.0 else 0.0
-    F, KT, D, E, FJ, P, bits, stiff, fast = scratch
+    F, KT, D, E, stiff, fast = scratch
     n_fast = 0
+    uniform = pe.shape[1] == 1
     if h > 0.0 and not gated:
-        uniform = pe.shape[1] == 1
-        _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff, fast)
+        _fast_pass(s, h, inv_h, pe, pb, uniform, se, sb, F, KT, D, E, stiff, fast)
         for i in range(s.shape[0]):
             n_fast += fast[i]
     else:
@@ -376,17 +411,15 @@ def contact_advance(s, h, pe, pb, pid, gated, se, sb, in_contact, totals, scratc
         se[1] = s
         se[3] = F
         se[4] = KT
-        sb[0], sb[1], sb[2] = D, E, FJ
+        _commit_fast_branches(sb, D, E, pb, uniform, fast, True)
         in_contact[:] = 1
         for i in range(s.shape[0]):
             if not math.isfinite(F[i]):
                 code = 1
     else:
         if n_fast:
-            _commit_fast_branches(sb, D, E, FJ, fast)
-        code = _contact_nodes(
-            s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, D, E, FJ, fast
-        )
+            _commit_fast_branches(sb, D, E, pb, uniform, fast, False)
+        code = _contact_nodes(s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, fast)
     total, deepest = 0.0, -math.inf
     for i in range(s.shape[0]):
         total += se[3, i]
@@ -456,101 +489,97 @@ def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull):
 
 def contact_scratch(n: int, nb: int) -> tuple:
     """Work arrays of :func:`contact_advance` for ``n`` nodes of ``nb`` branches (see
-    :func:`_fast_pass`): ``F, KT, D, E, FJ, P, bits, stiff, fast``. ``P`` has a row even
-    without branches: the fast pass keeps the k0 spring's exponential in ``P[0]``.
-    ``stiff`` marks from step to step the branches that take the wide phi1 (it decides
-    the cost alone, not the results)."""
-    branch = lambda rows=nb: np.zeros((rows, n))  # noqa: E731
+    :func:`_fast_pass`): ``F, KT, D, E, stiff, fast``. ``stiff`` marks from step to step
+    the branches that take the wide phi1 (it decides the cost alone, not the results)."""
     return (
         np.zeros(n),
         np.zeros(n),
-        branch(),
-        branch(),
-        branch(),
-        branch(max(nb, 1)),
-        np.zeros(n, dtype=np.int64),
+        np.zeros((nb, n)),
+        np.zeros((nb, n)),
         np.zeros(nb, dtype=np.uint8),
         np.zeros(n, dtype=np.uint8),
     )
 
 
 @njit(inline="always", cache=True)
-def _fast_branch(kob, kap, h, d_old, ekd, dr, lo, hi, doubled):
+def _fast_branch(kob, kap, h, d_old, ekd, dr, lo, hi, stiff):
     """One branch of :func:`node` at a trial depth, as plain arithmetic: the new extension,
-    the reduced exponential of ``kap`` times it (:func:`_exp_reduced`), phi1, and the fast
-    pass's flags for it (phi1 in range and the exponential in range; and the branch not in
-    tension), and whether ``-z`` reached the series range. phi1 is its series, or with
-    ``doubled`` :func:`_phi1_doubled` (a wider range at about 1.5x the branch's cost)."""
+    ``exp(kap`` times it``)`` (:func:`_exp_reduced`, its ``2^k`` by :func:`pow2`), phi1,
+    and the fast pass's flags for it (phi1 in range and the exponential in range; and the
+    branch not in tension), and whether ``-z`` reached the series range. phi1 is its
+    series, or with ``stiff`` :func:`_phi1_reduced` (a wider range)."""
     a = -kob * h * ekd
     work = a * d_old
     z = kap * work + a
-    p = phi1_doubled(z) if doubled else phi1_series(z)
+    p = phi1_reduced(z) if stiff else phi1_series(z)
     dj = d_old + p * (dr + work)
     x = kap * dj
     poly, k = exp_reduced(min(max(x, lo), hi))
     # bit 0: the arithmetic is in range; bit 1: also no branch in tension (see _fast_pass)
-    z_lo = -PHI1_STIFF if doubled else -_PHI1_SERIES
+    z_lo = -PHI1_STIFF if stiff else -_PHI1_SERIES
     ok = (z > z_lo) & (z < _PHI1_SERIES) & (x < hi) & (x > lo)
     flags = np.uint8(ok) * np.uint8(1 + 2 * (d_old >= 0.0))
-    return dj, poly, k, p, flags, z <= -_PHI1_SERIES
+    return dj, poly * pow2(k), p, flags, z <= -_PHI1_SERIES
 
 
 @njit(inline="always", cache=True)
-def _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, doubled):
-    """Branch ``j`` of every node (:func:`_fast_branch`): its flags and-ed into ``fast``;
-    returns whether some node's ``-z`` reached phi1's series range."""
+def _fast_branch_nodes(j, s, h, pb, uniform, se, sb, F, KT, Dj, Ej, fast, stiff):
+    """Branch ``j`` of every node (:func:`_fast_branch`), in one loop: its extension and
+    exponential into ``Dj``, ``Ej``, its force and tangent added to ``F``, ``KT``, its flags
+    and-ed into ``fast``; returns whether some node's ``-z`` reached phi1's series range."""
     lo, hi = FAST_EXP_RANGE
     d_old, ekd, r0 = sb[0, j], sb[1, j], se[1]
     seen = False
     if uniform:
-        kob, kap = pb[2, j, 0], pb[1, j, 0]
+        kj, kob, kap = pb[0, j, 0], pb[2, j, 0], pb[1, j, 0]
         for i in range(s.shape[0]):
-            dj, poly, k, p, ok, beyond = _fast_branch(
-                kob, kap, h, d_old[i], ekd[i], s[i] - r0[i], lo, hi, doubled
+            dj, e, p, ok, beyond = _fast_branch(
+                kob, kap, h, d_old[i], ekd[i], s[i] - r0[i], lo, hi, stiff
             )
             fast[i] &= ok
             seen |= beyond
-            bits[i] = (np.int64(k) + 1023) << 52
-            Dj[i], Ej[i], Pj[i] = dj, poly, p
+            Dj[i], Ej[i] = dj, e
+            F[i] += kj * dj * e
+            KT[i] += kj * e * (1.0 + kap * dj) * p
     else:
-        kob_n, kap_n = pb[2, j], pb[1, j]
+        k_n, kob_n, kap_n = pb[0, j], pb[2, j], pb[1, j]
         for i in range(s.shape[0]):
-            dj, poly, k, p, ok, beyond = _fast_branch(
-                kob_n[i], kap_n[i], h, d_old[i], ekd[i], s[i] - r0[i], lo, hi, doubled
+            kj, kap = k_n[i], kap_n[i]
+            dj, e, p, ok, beyond = _fast_branch(
+                kob_n[i], kap, h, d_old[i], ekd[i], s[i] - r0[i], lo, hi, stiff
             )
             fast[i] &= ok
             seen |= beyond
-            bits[i] = (np.int64(k) + 1023) << 52
-            Dj[i], Ej[i], Pj[i] = dj, poly, p
+            Dj[i], Ej[i] = dj, e
+            F[i] += kj * dj * e
+            KT[i] += kj * e * (1.0 + kap * dj) * p
     return seen
 
 
 @njit(inline="always", cache=True)
-def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bits, stiff, fast):
+def _fast_pass(s, h, inv_h, pe, pb, uniform, se, sb, F, KT, D, E, stiff, fast):
     """Evaluate every node at ``s`` as :func:`node` would: force ``F``, tangent ``KT``,
-    and per branch the extension ``D``, ``exp(kappa D)`` ``E``, force ``FJ``, phi1 ``P``;
-    mark in ``fast`` the nodes whose result can be committed as it is (phi1 in range,
-    no exponential beyond the fast range, and either the loading condition of
-    :func:`contact_advance` or a force at ``s`` that is not negative). While the pass
-    runs, ``fast`` holds two bits per node: 1, the arithmetic is in range; 2, the node is
-    also loading with no branch in tension.
+    and per branch the extension ``D`` and ``exp(kappa D)`` ``E``; mark in ``fast`` the
+    nodes whose result can be committed as it is (phi1 in range, no exponential beyond
+    the fast range, and either the loading condition of :func:`contact_advance` or a
+    force at ``s`` that is not negative). While the pass runs, ``fast`` holds two bits per
+    node: 1, the arithmetic is in range; 2, the node is also loading with no branch in
+    tension.
 
-    Loops over nodes on one-dimensional arrays without calls, so that they vectorise:
-    with one parameter set (``uniform``) the parameters are loop constants, otherwise
-    one set per node in order (``pid`` the identity, see
+    One loop over nodes per branch, on one-dimensional arrays without calls, so that it
+    vectorises: with one parameter set (``uniform``) the parameters are loop constants,
+    otherwise one set per node in order (``pid`` the identity, see
     :func:`tissuesim.rheology.elements.kernel_params`). Not for gated (two-phase)
     networks or jumps (``h = 0``). The exponential is :func:`_exp_reduced` (within 1 ulp
-    of the node path's), its ``2^k`` built from exponent bits in ``bits``. phi1 is its
+    of the node path's), its ``2^k`` built in a register (:func:`pow2`). phi1 is its
     series (bit for bit the node path's) or, in a branch marked in ``stiff`` ``(nb,)``,
-    :func:`_phi1_doubled` (the same series where ``|z| < 0.02``, and ``-z`` up to
-    :data:`PHI1_STIFF` within 3 ulp of the node path). A branch is marked, for good, at
+    :func:`_phi1_reduced` (the same series where ``|z| < 0.02``, and ``-z`` up to
+    :data:`PHI1_STIFF` within 2 ulp of the node path). A branch is marked, for good, at
     the first step where some node's ``-z`` reaches the series range, and that step's
-    pass is repeated: every such node gets the doubled phi1, whatever the history, so a
-    node's result depends on its own state only; the mark decides the cost alone (a
-    marked branch costs about 1.5x)."""
+    pass is repeated: every such node gets the reduced phi1, whatever the history, so a
+    node's result depends on its own state only; the mark decides the cost alone."""
     n, nb = s.shape[0], pb.shape[1]
     lo, hi = FAST_EXP_RANGE
-    scale = bits.view(np.float64)
     x0 = se[0]
     for _attempt in range(2):  # again only if a branch became stiff (then it is marked)
         for i in range(n):
@@ -559,36 +588,21 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
             KT[i] = 0.0
         again = False
         for j in range(nb):
-            Dj, Ej, FJj, Pj = D[j], E[j], FJ[j], P[j]
+            Dj, Ej = D[j], E[j]
             # (constant last arguments: each inlined copy compiles to one loop, no select)
             if stiff[j]:
-                _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, True)
-            elif _fast_branch_nodes(j, s, h, pb, uniform, se, sb, Dj, Ej, Pj, bits, fast, False):
+                _fast_branch_nodes(j, s, h, pb, uniform, se, sb, F, KT, Dj, Ej, fast, True)
+            elif _fast_branch_nodes(j, s, h, pb, uniform, se, sb, F, KT, Dj, Ej, fast, False):
                 stiff[j] = 1  # a node left phi1's series range: wide from now on
                 again = True
-            for i in range(n):
-                q = 0 if uniform else i
-                kj, kap = pb[0, j, q], pb[1, j, q]
-                e = Ej[i] * scale[i]
-                dj = Dj[i]
-                fj = kj * dj * e
-                Ej[i] = e
-                FJj[i] = fj
-                F[i] += fj
-                KT[i] += kj * e * (1.0 + kap * dj) * Pj[i]
         if not again:
             break
-    E0 = P[0]  # free again: the k0 spring's reduced exponential
-    for i in range(n):
-        x = pe[1, 0 if uniform else i] * s[i]
-        fast[i] &= np.uint8(3 * ((x < hi) & (x > lo)))
-        poly, k = exp_reduced(min(max(x, lo), hi))
-        bits[i] = (np.int64(k) + 1023) << 52  # (read back below: a store and a load of one
-        E0[i] = poly  # address in one iteration would stop the loop vectorising)
     for i in range(n):
         q = 0 if uniform else i
-        e0 = E0[i] * scale[i]
         a0 = pe[1, q] * s[i]
+        fast[i] &= np.uint8(3 * ((a0 < hi) & (a0 > lo)))
+        poly, k = exp_reduced(min(max(a0, lo), hi))
+        e0 = poly * pow2(k)
         v = (s[i] - x0[i]) * inv_h
         F[i] += pe[0, q] * s[i] * e0 + pe[2, q] * v
         KT[i] += pe[0, q] * e0 * (1.0 + a0) + pe[2, q] * inv_h
@@ -596,21 +610,30 @@ def _fast_pass(s, h, inv_h, pe, pb, pid, uniform, se, sb, F, KT, D, E, FJ, P, bi
 
 
 @njit(inline="always", cache=True)
-def _commit_fast_branches(sb, D, E, FJ, fast):
-    """The branch states of the nodes marked ``fast`` from the fast pass's ``D, E, FJ``,
+def _commit_fast_branches(sb, D, E, pb, uniform, fast, every):
+    """The branch states of the nodes marked ``fast`` (``every``: all of them) from the
+    fast pass's ``D, E``, with the branch force ``k D E`` (the product the pass summed),
     row by row (contiguous, a select per node: it vectorises; node by node the rows are
     strided: about 3 ns per branch and node, 100 us of a 15-branch 1024-node step)."""
     for j in range(sb.shape[1]):
-        d, e, fj, Dj, Ej, FJj = sb[0, j], sb[1, j], sb[2, j], D[j], E[j], FJ[j]
-        for i in range(fast.shape[0]):
-            old = fast[i] == 0
-            d[i] = d[i] if old else Dj[i]
-            e[i] = e[i] if old else Ej[i]
-            fj[i] = fj[i] if old else FJj[i]
+        d, e, fj, Dj, Ej, k_n = sb[0, j], sb[1, j], sb[2, j], D[j], E[j], pb[0, j]
+        if uniform:
+            kj = k_n[0]
+            for i in range(fast.shape[0]):
+                old = not every and fast[i] == 0
+                d[i] = d[i] if old else Dj[i]
+                e[i] = e[i] if old else Ej[i]
+                fj[i] = fj[i] if old else kj * Dj[i] * Ej[i]
+        else:
+            for i in range(fast.shape[0]):
+                old = not every and fast[i] == 0
+                d[i] = d[i] if old else Dj[i]
+                e[i] = e[i] if old else Ej[i]
+                fj[i] = fj[i] if old else k_n[i] * Dj[i] * Ej[i]
 
 
 @njit(inline="always", cache=True)
-def _contact_nodes(s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, D, E, FJ, fast):
+def _contact_nodes(s, h, inv_h, pe, pb, pid, gated, se, sb, in_contact, F, KT, fast):
     nb = pb.shape[1]
     for i in range(s.shape[0]):
         q = pid[i]

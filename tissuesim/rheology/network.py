@@ -13,7 +13,8 @@ a parallel network driven by the indentation depth ``x0`` [m]:
 
 with ``d_j = r - x_j`` the extension of the spring of Maxwell branch ``j`` and
 ``x_j`` the virtual point between its spring and damper (Eqs. 4.14-4.16).
-``b0`` (a damper parallel to everything) serves Kelvin-Voigt only; ``delta``
+``b0`` (a damper parallel to everything) serves Kelvin-Voigt and the spring-pot's fast
+tail (:mod:`tissuesim.rheology.fractional`); ``delta``
 (the depth at which the branches engage) serves the two-phase model only.
 
 Arrays are shaped ``(n,)`` for per-element quantities and ``(nb, n)`` for
