@@ -51,6 +51,49 @@ class DesiredForce(Sensor):
         out[1] = self.driver.depth_command
 
 
+class ForceLaw:
+    """The chapter 5 law as a driver runs it each 1 ms step: the measured force
+    low-passed (time constant ``filter_tau`` [s]), a reference element of lumped
+    parameters ``ref`` stepped to the measured depth supplies ``x1, x2``, and the
+    indentation rate ``u`` [m/s] of :func:`~tissuesim.control.closed_loop.control_input`
+    limited to ``max_rate`` [m/s]."""
+
+    def __init__(self, ref: NonlinearWiechert, tp, pdc, ts: float, filter_tau, max_rate):
+        self.ref_params, self.tp, self.pdc, self.ts = ref, tp, pdc, ts
+        self.ref = Elements(ref.network())
+        self.alpha = 1.0 - math.exp(-ts / filter_tau) if filter_tau else 1.0
+        self.max_rate = max_rate
+        self.f_meas = 0.0  # [N] the filtered force
+
+    def rate(self, f_raw, depth: float, f_from: float, f_to: float, dt: float) -> float:
+        """``u`` [m/s] towards the desired force ``f_from -> f_to`` [N], the reference
+        stepped by ``dt`` [s] (0: it starts) to ``depth`` [m]; ``f_raw`` [N] is filtered
+        in first (None: no reading yet)."""
+        if f_raw is not None:
+            self.f_meas += (f_raw - self.f_meas) * self.alpha
+        ref = self.ref
+        ref.step(max(depth, 0.0), dt)
+        x1, x2 = ref.x0[0] - ref.d[:, 0]
+        u = control_input(
+            self.ref_params,
+            ref.x0[0],
+            x1,
+            x2,
+            self.f_meas,
+            f_from,
+            f_to,
+            self.tp,
+            self.pdc,
+            self.ts,
+        )
+        return min(max(u, -self.max_rate), self.max_rate)
+
+    def reset(self) -> None:
+        """Off the tissue: the filter and the reference element back at rest."""
+        self.f_meas = 0.0
+        self.ref.reset()
+
+
 class ForceControlDriver(Driver):
     """Track ``f_desired`` [N] at times ``t`` [s] on the tissue of specific parameters
     ``specific`` with the TP model ``tp`` and PDC gains ``pdc``."""
@@ -75,11 +118,9 @@ class ForceControlDriver(Driver):
         if sc.arm is not None and not sc.arm.rcm:
             raise ParameterError("arm", "force control in the scene drives 'mocap' or an RCM arm")
         grid = sc.spec.grid
-        self.ref_params = self.specific.scaled(grid.size[0] * grid.size[1])
-        self.ref = Elements(self.ref_params.network())
         self.ts = session.model.opt.timestep
-        self.alpha = 1.0 - math.exp(-self.ts / self.filter_tau) if self.filter_tau else 1.0
-        self.f_meas = 0.0
+        ref = self.specific.scaled(grid.size[0] * grid.size[1])  # the patch's lumped element
+        self.law = ForceLaw(ref, self.tp, self.pdc, self.ts, self.filter_tau, self.max_rate)
         self.actuator = act = Actuator.of(session)
         self.p_surface = sc.p_surface_world
         if sc.arm is not None:
@@ -87,32 +128,19 @@ class ForceControlDriver(Driver):
 
     def command(self, session: "Session", k: int) -> None:
         act = self.actuator
-        if k > 1:  # the force measured in the last step
+        f_raw = None  # the force measured in the last step, from the second step on
+        if k > 1:
             f_raw = session.tool_force if act.arm is not None else session.tissue.reaction
-            self.f_meas += (f_raw - self.f_meas) * self.alpha
-        x0 = act.depth()
-        self.ref.step(max(x0, 0.0), self.ts if k > 1 else 0.0)
-        x1, x2 = self.ref.x0[0] - self.ref.d[:, 0]
-        u = control_input(
-            self.ref_params,
-            self.ref.x0[0],
-            x1,
-            x2,
-            self.f_meas,
-            self.f_desired[k - 1],
-            self.f_desired[k],
-            self.tp,
-            self.pdc,
-            self.ts,
-        )
-        u = min(max(u, -self.max_rate), self.max_rate)
+        dt = self.ts if k > 1 else 0.0
+        u = self.law.rate(f_raw, act.depth(), self.f_desired[k - 1], self.f_desired[k], dt)
         self.depth_command += u * self.ts
         if act.arm is None:
             p = self.p_surface
             act.place((p[0], p[1], -self.depth_command))
         else:  # along the shaft the insertion alone moves the tip
             shaft = act.shaft
-            act.set_joints(self.q_surface + self.depth_command * shaft, u * shaft, self.f_meas)
+            q = self.q_surface + self.depth_command * shaft
+            act.set_joints(q, u * shaft, self.law.f_meas)
 
     def sensors(self) -> list[Sensor]:
         return [DesiredForce(self)]

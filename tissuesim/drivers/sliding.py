@@ -21,14 +21,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tissuesim.control.closed_loop import control_input
 from tissuesim.control.pdc import PDC
 from tissuesim.control.tp import TPModel
 from tissuesim.drivers import Driver
 from tissuesim.drivers.actuator import Actuator
-from tissuesim.drivers.force_control import FILTER_TAU, MAX_RATE, DesiredForce
+from tissuesim.drivers.force_control import FILTER_TAU, MAX_RATE, DesiredForce, ForceLaw
 from tissuesim.errors import ParameterError
-from tissuesim.rheology import Elements, NonlinearWiechert
+from tissuesim.rheology import NonlinearWiechert
 from tissuesim.sensors import Sensor
 
 if TYPE_CHECKING:
@@ -74,10 +73,11 @@ class SlidingForceDriver(Driver):
         sc = session.scene
         if sc.arm is not None and not sc.arm.rcm:
             raise ParameterError("arm", "sliding force control drives 'mocap' or an RCM arm")
-        self.ref = Elements(self.ref_params.network())
         self.ts = session.timestep
-        self.alpha = 1.0 - math.exp(-self.ts / self.filter_tau) if self.filter_tau else 1.0
-        self.f_meas, self.depth_command = 0.0, 0.0
+        self.law = ForceLaw(
+            self.ref_params, self.tp, self.pdc, self.ts, self.filter_tau, self.max_rate
+        )
+        self.depth_command = 0.0
         self.actuator = act = Actuator.of(session)
         if sc.arm is not None:
             self.plan, self.qdot = act.plan(self.t, self.p_base)
@@ -87,28 +87,14 @@ class SlidingForceDriver(Driver):
     def command(self, session: "Session", k: int) -> None:
         u = 0.0
         if self.engaged[k]:
-            self.f_meas += (self.sensor.value - self.f_meas) * self.alpha
-            x0 = max(self.actuator.depth(), 0.0)
-            self.ref.step(x0, self.ts if self.engaged[k - 1] else 0.0)
-            x1, x2 = self.ref.x0[0] - self.ref.d[:, 0]
-            u = control_input(
-                self.ref_params,
-                self.ref.x0[0],
-                x1,
-                x2,
-                self.f_meas,
-                self.f_desired[k - 1],
-                self.f_desired[k],
-                self.tp,
-                self.pdc,
-                self.ts,
-            )
-            u = min(max(u, -self.max_rate), self.max_rate)
+            dt = self.ts if self.engaged[k - 1] else 0.0  # the reference starts on contact
+            f0, f1 = self.f_desired[k - 1], self.f_desired[k]
+            u = self.law.rate(self.sensor.value, self.actuator.depth(), f0, f1, dt)
             # a safety limit, as a real controller has: never deeper than max_depth
             self.depth_command = min(max(self.depth_command + u * self.ts, 0.0), self.max_depth)
         else:
-            self.f_meas, self.depth_command = 0.0, 0.0
-            self.ref.reset()
+            self.depth_command = 0.0
+            self.law.reset()
         self._actuate(session, k, u)
 
     def _actuate(self, session: "Session", k: int, u: float) -> None:
