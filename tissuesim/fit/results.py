@@ -123,17 +123,21 @@ def curve_errors(c, f: np.ndarray) -> CurveFit:
     )
 
 
+def information_criteria(curves, forces, parameters: float) -> tuple[float, float]:
+    """AIC and BIC of model ``forces`` [N] on ``curves`` with ``parameters`` (effective
+    ones for a regularised fit), from the residuals in fractions of each curve's peak."""
+    e = np.concatenate([(f - c.f) / c.peak for c, f in zip(curves, forces, strict=True)])
+    n_obs, log_mean = e.size, math.log(float(e @ e) / e.size)
+    return n_obs * log_mean + 2 * parameters, n_obs * log_mean + parameters * math.log(n_obs)
+
+
 def build(obj: Objective, theta, optimizer, cost, starts, wall, jacobian) -> FitResult:
     """The :class:`FitResult` of ``theta`` (log-parameters) on ``obj``'s curves."""
     space, curves = obj.space, obj.curves
     params = space.params(theta)
     forces = [f[:, 0] for f in obj.forces(theta)]
     per_curve = [curve_errors(c, f) for c, f in zip(curves, forces, strict=True)]
-    e = np.concatenate([(f - c.f) / c.peak for c, f in zip(curves, forces, strict=True)])
-    n_obs, p = e.size, space.size
-    ssr = float(e @ e)
-    aic = n_obs * math.log(ssr / n_obs) + 2 * p
-    bic = n_obs * math.log(ssr / n_obs) + p * math.log(n_obs)
+    aic, bic = information_criteria(curves, forces, space.size)
     wres, jac = (
         obj.residuals_and_jacobian(theta)
         if jacobian == "exact"

@@ -60,7 +60,12 @@ from tissuesim.errors import ParameterError
 from tissuesim.fit import pinning
 from tissuesim.fit.curves import FitCurve
 from tissuesim.fit.objective import REL_FLOOR, WEIGHTINGS, Objective
-from tissuesim.fit.results import FitResult, curve_errors, discretisation_error
+from tissuesim.fit.results import (
+    FitResult,
+    curve_errors,
+    discretisation_error,
+    information_criteria,
+)
 from tissuesim.fit.space import Space
 from tissuesim.fit.uncertainty import gauss_newton, undetermined
 from tissuesim.rheology import Network, kernel
@@ -518,12 +523,11 @@ def _result(prob: SpectrumProblem, model, theta, c: np.ndarray, lam: float, wall
     nowhere = np.zeros(len(names))  # the Objective weighs forces only: no log-parameters
     obj = Objective(Space(type(model), names, nowhere, nowhere, nowhere), curves, prob.weighting)
     wres = np.concatenate([obj.weigh(j, f) for j, f in zip(everything, forces, strict=True)])
-    e = np.concatenate([(f - cv.f) / cv.peak for cv, f in zip(curves, forces, strict=True)])
     w = np.concatenate(prob.w)
     m = np.vstack(cols) * w[:, None]
     penalty = math.sqrt(lam) * prob.p_scale * prob.d
     p_eff = len(theta) + hat_trace(m, penalty, c > 0)
-    n_obs, ssr = e.size, float(e @ e)
+    aic, bic = information_criteria(curves, forces, p_eff)
     # the elastic law: Gauss-Newton with the spectrum's shape held (d F / d ln p)
     values, jac = prob.family.law_columns(theta, c)
     law = [n for n, v in values.items() if v > 0]  # a weight of 0 has no ln p
@@ -545,8 +549,8 @@ def _result(prob: SpectrumProblem, model, theta, c: np.ndarray, lam: float, wall
         curves=per_curve,
         rmse_sum_N=float(sum(cf.rmse_N for cf in per_curve)),
         wls=float(wres @ wres),
-        aic=n_obs * math.log(ssr / n_obs) + 2 * p_eff,
-        bic=n_obs * math.log(ssr / n_obs) + p_eff * math.log(n_obs),
+        aic=aic,
+        bic=bic,
         std_errors={n: values[n] * rel[n] for n in law},
         rel_std_errors=rel,
         correlations=np.round(corr, 6).tolist(),

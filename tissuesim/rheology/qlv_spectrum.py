@@ -74,6 +74,20 @@ def spectrum_times(record_s: float) -> np.ndarray:
     return np.geomspace(TAU_FIRST, record_s, n)
 
 
+def refuse_branches(model: str, terms: str) -> None:
+    """A spectrum model's number of ``terms`` (its name for them) is set by the grid
+    rule, not asked for.
+
+    Raises:
+        ParameterError: always (``branches``).
+    """
+    raise ParameterError(
+        "branches",
+        f"model {model!r} sets its number of {terms} by its grid rule "
+        f"({PER_DECADE} per decade from {TAU_FIRST:g} s to the longest record)",
+    )
+
+
 @dataclass(frozen=True)
 class SpectrumQLV(QuasiLinearViscoelastic):
     """Attributes (as :class:`QuasiLinearViscoelastic`'s):
@@ -99,11 +113,7 @@ class SpectrumQLV(QuasiLinearViscoelastic):
         """The names on the grid of a :data:`REFERENCE_RECORD_S` record (a fit names its
         own grid's); ``branches`` is refused: the grid's rule sets the number of terms."""
         if branches is not None:
-            raise ParameterError(
-                "branches",
-                f"model {cls.name!r} sets its number of terms by its grid rule "
-                f"({PER_DECADE} per decade from {TAU_FIRST:g} s to the longest record)",
-            )
+            refuse_branches(cls.name, "terms")
         n = spectrum_times(REFERENCE_RECORD_S).size
         return (
             "A",

@@ -34,12 +34,7 @@ from typing import Self
 from tissuesim.errors import ParameterError, require_finite
 from tissuesim.rheology.base import ModelParams, _as_float
 from tissuesim.rheology.network import Network
-from tissuesim.rheology.qlv_spectrum import (
-    PER_DECADE,
-    REFERENCE_RECORD_S,
-    TAU_FIRST,
-    spectrum_times,
-)
+from tissuesim.rheology.qlv_spectrum import REFERENCE_RECORD_S, refuse_branches, spectrum_times
 
 ZERO_BRANCH = 1e-15
 """Stiffness of a zero-weight branch in the network, a fraction of ``k0 + sum k_j``."""
@@ -93,11 +88,7 @@ class SpectrumWiechert(ModelParams):
         """The names on the grid of a 100 s record (a fit names its own grid's);
         ``branches`` is refused: the grid's rule sets the number of branches."""
         if branches is not None:
-            raise ParameterError(
-                "branches",
-                f"model {cls.name!r} sets its number of branches by its grid rule "
-                f"({PER_DECADE} per decade from {TAU_FIRST:g} s to the longest record)",
-            )
+            refuse_branches(cls.name, "branches")
         n = spectrum_times(REFERENCE_RECORD_S).size
         idx = range(1, n + 1)
         return ("k0", "kappa0", "kappa", *(f"k{i}" for i in idx), *(f"tau{i}" for i in idx))
