@@ -160,8 +160,9 @@ def test_grid_convergence_of_the_wedge():
 def test_tissue_contact_agrees_with_mujoco_contact(kind, lateral):
     """The two independent contact paths, same job: within 1 % of peak at hold (the
     MuJoCo path's undamped membrane rings about its equilibrium: hold means there).
-    Achieved, uncoupled / coupled: flat 9e-5 / 9e-5, wedge 0.86 % / 0.20 %, sphere 0.60 %
-    / 0.52 %; the MuJoCo nodes' contact spheres and soft contact make the difference."""
+    Achieved, uncoupled (largest) / coupled (mean): flat 5.9e-4 / 5.3e-4, wedge 0.86 % /
+    0.20 %, sphere 0.80 % / 0.52 %; the MuJoCo nodes' contact spheres and soft contact
+    make the difference."""
     if kind == "wedge":
         (a, _), (b, _) = (wedge_strip(1e-4, c, lateral) for c in ("tissue", "mujoco"))
     else:
@@ -333,12 +334,14 @@ def test_elements_advance_once_per_step_whatever_mujoco_calls():
 
 
 def test_overflowing_tissue_fails_loudly():
-    """The tissue's own contact reports the overflow as such; MuJoCo's contact path may
-    diverge first (MuJoCo resets the simulation: a SimulationError)."""
+    """The tissue's own contact reports the overflow as such; on MuJoCo's contact path the
+    element stiffens first faster than the nodes' implicit stiffness follows (5.3 times
+    within a step), which it refuses: unrefused, the nodes were thrown off the punch and
+    the run ended with no force and no error."""
     absurd = LIVER.replace(kappa0=1e6)
     with pytest.raises(ModelValidityError, match="outside the model's validity"):
         run("mocap", 2, tissue=absurd)
-    with pytest.raises((ModelValidityError, SimulationError)):
+    with pytest.raises(SimulationError, match="stiffened from"):
         run("mocap", 2, tissue=absurd, contact="mujoco")
 
 
@@ -398,28 +401,74 @@ def _leong_on_mujoco_nodes(thickness):
 
 
 def test_the_stiffest_published_tissue_is_stable_on_the_mujoco_node_path():
-    """The node path's implicit element stiffness (each node's damping k_t h) with the
+    """The node path's implicit element stiffness (inertia k_t h^2 on each node) with the
     stiffest set (Leong's liver, Table 4.1) at 7 mm, 20 mm thick: no MuJoCo warning, and
-    the reaction follows the element under the punch's depth within 2 % (achieved 0.79 %:
+    the reaction follows the element under the punch's depth within 2 % (achieved 0.76 %:
     the nodes sink into the soft contact, this path's known artefact)."""
     rec, expected = _leong_on_mujoco_nodes(0.02)
     on = rec.t > 0.01
     assert np.abs(rec["force_N"] - expected)[on].max() <= 0.02 * expected.max()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known bug (docs/mutation.md): the MuJoCo-node path "
-    "loses the contact of a stiff tissue on light nodes",
-)
-def test_the_mujoco_node_path_holds_a_stiff_tissue_on_light_nodes():
-    """The same press on a 12 mm thick patch (node mass 1.3e-5 kg): the module promises
-    stability for any k_t h^2 / m, and with the node damping left out the force holds
-    (8.04 N, within 2 % of the element); with it, the nodes leave the punch's face during
-    the hold and the force falls to 2e-5 N, with no error."""
-    rec, expected = _leong_on_mujoco_nodes(0.012)
+@pytest.mark.parametrize("thickness", [0.012, 0.005, 0.002], ids=["12mm", "5mm", "2mm"])
+def test_the_mujoco_node_path_holds_a_stiff_tissue_on_light_nodes(thickness):
+    """The same press on thinner patches, lighter nodes (13, 5.3 and 2.1 mg; k_t h^2 = 2.6,
+    6.3 and 16 times the mass, where an explicit step diverges): within 2 % of the
+    element (achieved 0.80 %, 0.94 %, 1.3 %). With the implicit stiffness as node damping
+    k_t h instead of inertia k_t h^2, MuJoCo's contact solver did not see it: the nodes
+    overshot the punch's face at the start of the hold, were thrown through the punch,
+    and the force fell to 2e-5 N with no error."""
+    rec, expected = _leong_on_mujoco_nodes(thickness)
     on = rec.t > 0.01
     assert np.abs(rec["force_N"] - expected)[on].max() <= 0.02 * expected.max()
+
+
+def test_each_node_step_is_the_backward_euler_step_the_contact_solver_sees():
+    """The node path's implicit element stiffness, step by step, under a punch pressing
+    Leong's liver into light nodes (13 mg, k_t h^2 = 2.6 masses): each node's mass-matrix entry
+    is its mass plus k_t h^2 of the step before (k_t from a separate replay of the
+    elements through the node depths MuJoCo produced), its velocity change is the
+    linearised backward-Euler step ``h (F_n - k_t h v_n + weight - bias + f_c)`` over that
+    inertia (achieved: exact, and 2.5e-17 of the largest contact impulse), and it equals
+    the acceleration MuJoCo's contact solver chose (achieved 9.7e-6: the solver's
+    convergence). With the stiffness as node damping the solver's acceleration was 3.6x
+    the motion (the contact was set for the bare mass) and the nodes were thrown."""
+    leong = library.get("leong-liver").specific_params()
+    grid = GridSpec(3, 3, 0.001, thickness=0.012)
+    spec = scene.SceneSpec(
+        arm="mocap", indenter=Indenter("flat", 0.01), grid=grid, clearance=0.0, contact="mujoco"
+    )
+    sc = scene.build(spec)
+    model = sc.compile()
+    data = mujoco.MjData(model)
+    tissue = sc.tissue(model, leong)
+    sc.reset_home(model, data)
+    h = model.opt.timestep
+    dofs = tissue.dadr
+    mass = grid.density * grid.thickness * grid.cell**2  # no membrane: the physical mass
+    replay = Elements(leong.scaled(grid.cell_area).network().tile(grid.n))
+    M = np.zeros((model.nv, model.nv))
+    kt = np.zeros(grid.n)  # the tangent in this step's mass matrix
+    path = protocols.ramp_hold(3e-3, 750e-3 / 60, 0.1, h)
+    with tissue.attached():
+        for k in range(1, path.t.size):
+            sc.set_mocap_depth(model, data, path.x[k])
+            z, v = data.qpos[tissue.qadr].copy(), data.qvel[dofs].copy()
+            mujoco.mj_step(model, data)
+            tissue.check(data)
+            replay.step(-z, h if k > 1 else 0.0)  # the first step evaluates the nodes at rest
+            mujoco.mj_fullM(model, data, M)
+            inertia = np.diag(M)[dofs]
+            assert inertia == pytest.approx(mass + kt * h**2, rel=1e-15)
+            impulse = h * data.qfrc_constraint[dofs]
+            smooth = replay.force + mass * -model.opt.gravity[2] - kt * h * v
+            dv = data.qvel[dofs] - v
+            step = h * (smooth - data.qfrc_bias[dofs]) + impulse
+            assert np.abs(inertia * dv - step).max() <= 1e-12 * max(np.abs(impulse).max(), 1e-9)
+            solver = data.qacc[dofs]
+            assert np.abs(dv / h - solver).max() <= 1e-3 * max(np.abs(solver).max(), 1e-9)
+            kt = np.maximum(replay.tangent_stiffness(), 0.0) if k > 1 else kt
+    assert data.ncon == grid.n and tissue.reaction > 0.5  # still pressed at the end
 
 
 def test_the_arm_feels_the_tissue_stiffness_implicitly():

@@ -120,6 +120,70 @@ def test_the_session_the_env_and_an_export_load_the_same_model(contact, tmp_path
     assert exported.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
 
 
+def _model_arrays(model: mujoco.MjModel) -> dict:
+    names = [a for a in dir(model) if not a.startswith("_")]
+    return {a: getattr(model, a) for a in names if isinstance(getattr(model, a), np.ndarray)}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("contact", CONTACT_MODES)
+def test_an_export_compiles_to_the_model_the_session_steps(contact, kind, tmp_path):
+    """Every array of the exported model equals the compiled scene's, bit for bit
+    (MuJoCo's XML writer prints 6 significant digits unless raised: node masses, node
+    positions of 1/6 mm cells and the arm's inertias then differ by up to 3e-6 of
+    their values). The wedge's mesh geom is the exception: MuJoCo writes back its pose
+    from the compiled one, off by rounding (measured 1.2e-14 of the body's inertia)."""
+    grid = GridSpec(6, 6, 0.02 / 6, lateral=0.5)
+    sc = scene.build(scene.SceneSpec(indenter=Indenter.default(kind), grid=grid, contact=contact))
+    exported = _model_arrays(mujoco.MjModel.from_xml_path(str(sc.export(tmp_path / "s.xml"))))
+    compiled = _model_arrays(sc.compile())
+    assert exported.keys() == compiled.keys()
+    for name, value in compiled.items():
+        if kind == "wedge" and value.dtype.kind == "f":
+            assert exported[name] == pytest.approx(value, rel=1e-13, abs=1e-15), name
+        else:
+            assert np.array_equal(exported[name], value), name
+
+
+def test_the_mujoco_contact_nodes_are_the_grid():
+    """The node bodies against the grid and the formulas of tissuesim.tissue.mujoco_nodes,
+    written out here: one body per node at its cell centre in the patch, on a slide joint
+    along z, a point mass of max(density x thickness x cell area, 8 T h^2) with the
+    sphere's inertia (not less than 1e-14 kg m^2), a contact sphere of 0.02 cells whose
+    top is the surface, touching nothing but the indenter's face through one pair each
+    with the face's own solref and solimp."""
+    grid = GridSpec(5, 4, 0.001, lateral=20.0)  # a membrane heavy enough to scale the mass
+    sc = scene.build(
+        scene.SceneSpec(arm="mocap", patch_center=(0.01, -0.02), grid=grid, contact="mujoco")
+    )
+    model = sc.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    h = model.opt.timestep
+    mass = max(grid.density * grid.thickness * grid.cell**2, 8.0 * grid.lateral * h**2)
+    assert mass > grid.density * grid.thickness * grid.cell**2  # the scaled case
+    r = 0.02 * grid.cell
+    face = model.geom(sc.face_geom).id
+    tissue = model.body("tissue").id
+    xy = np.array([[x, y] for y in range(grid.ny) for x in range(grid.nx)]) + 0.5
+    xy = (xy - [grid.nx / 2, grid.ny / 2]) * grid.cell + [0.01, -0.02]
+    assert model.npair == grid.n
+    for i in range(grid.n):
+        body, joint, geom = model.body(f"node{i}"), model.joint(f"node{i}"), model.geom(f"node{i}")
+        assert body.parentid[0] == tissue
+        assert data.xpos[body.id] == pytest.approx([*xy[i], 0.0], abs=1e-15)
+        assert body.mass[0] == mass
+        assert body.inertia == pytest.approx([max(0.4 * mass * r**2, 1e-14)] * 3, rel=1e-15)
+        assert joint.type[0] == mujoco.mjtJoint.mjJNT_SLIDE and list(joint.axis) == [0, 0, 1]
+        assert geom.type[0] == mujoco.mjtGeom.mjGEOM_SPHERE and geom.size[0] == pytest.approx(r)
+        assert data.geom_xpos[geom.id][2] + geom.size[0] == pytest.approx(0.0, abs=1e-18)
+        assert (geom.contype[0], geom.conaffinity[0]) == (0, 0)
+        assert {model.pair_geom1[i], model.pair_geom2[i]} == {face, geom.id}
+        assert model.pair_dim[i] == 1
+        assert list(model.pair_solref[i]) == list(model.geom_solref[face])
+        assert list(model.pair_solimp[i]) == list(model.geom_solimp[face])
+
+
 def test_warnings_are_errors():
     model = mujoco.MjModel.from_xml_string(
         "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"

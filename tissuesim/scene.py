@@ -1,5 +1,9 @@
 """Palpation scenes composed by code (dm_control.mjcf): world + arm + indenter + tissue patch.
 
+MuJoCo compiles the composition through its model spec (``mujoco.MjSpec``, parsed
+from dm_control's MJCF), to which a tissue adds the parts too many for dm_control
+(the MuJoCo-contact tissue's nodes); an export is that spec's MJCF.
+
 The world (``scenes/palpation.xml``) gets an arm attached at its ``arm_mount``
 site, placed so that at the arm's home posture the indenter's contact point is
 ``clearance`` above the patch centre, pointing down; the indenter is attached
@@ -9,6 +13,8 @@ touches the tissue and the floor (contype 0, conaffinity 1); tissue never
 touches tissue or floor; the arm touches nothing.
 """
 
+import ctypes
+import functools
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -115,7 +121,6 @@ class Scene:
     arm: Arm | None
     T_world_base: np.ndarray
     prefix: str
-    contact: tuple = ()  # the indenter's (solref, solimp), for the node contact pairs
 
     @property
     def ft_site(self) -> str:
@@ -146,12 +151,18 @@ class Scene:
         """MuJoCo name of the indenter's contact-point site."""
         return f"{self.prefix}indenter/tcp"
 
+    def mjspec(self) -> mujoco.MjSpec:
+        """MuJoCo's model spec of the composed scene, tissue grid included (a new one each
+        call: it reads the composition as it is)."""
+        spec = mujoco.MjSpec.from_string(self.root.to_xml_string(), assets=self.root.get_assets())
+        if self.spec.grid is not None:
+            tissue_class(self.spec.contact).finish_spec(spec, self)
+        return spec
+
     def xml(self) -> str:
-        """The composed MJCF text, tissue grid included."""
-        text = self.root.to_xml_string()
-        if self.spec.grid is None:
-            return text
-        return tissue_class(self.spec.contact).finish_xml(text, self)
+        """The composed MJCF text, tissue grid included: it compiles to :meth:`compile`'s
+        model."""
+        return exact_xml(self.mjspec())
 
     def tissue(self, model: mujoco.MjModel, tissue):
         """The scene's distributed tissue on the compiled ``model``: specific (per m^2)
@@ -161,7 +172,7 @@ class Scene:
         return tissue_class(self.spec.contact).from_scene(self, model, tissue)
 
     def compile(self) -> mujoco.MjModel:
-        return mujoco.MjModel.from_xml_string(self.xml(), self.root.get_assets())
+        return self.mjspec().compile()
 
     def joint_names(self) -> list[str]:
         """MuJoCo names of the arm's joints (and of their actuators), in Pinocchio's order."""
@@ -181,17 +192,53 @@ class Scene:
         mujoco.mj_forward(model, data)
 
     def export(self, path: str | Path) -> Path:
-        """Write the composed MJCF and its assets into ``path``'s folder, atomically."""
+        """Write the composed MJCF and its assets into ``path``'s folder, atomically, once
+        MuJoCo has compiled it (what MuJoCo cannot load is refused: ValueError)."""
         from tissuesim.outputs import atomic_path
 
         path = Path(path)
         assets = self.root.get_assets()
+        spec = self.mjspec()
+        spec.compile()
         with atomic_path(path) as tmp:
-            tmp.write_text(self.xml())
+            tmp.write_text(exact_xml(spec))
         for name, payload in assets.items():  # meshes or textures from files, if any
             with atomic_path(path.parent / name) as tmp:
                 tmp.write_bytes(payload)
         return path
+
+
+@functools.cache
+def _xml_precision_hook():
+    """libmujoco's (get, set) of the XML writer's significant digits, or None if absent."""
+    try:
+        folder = Path(mujoco.__file__).parent
+        names = ("libmujoco.so.*", "libmujoco.*.dylib", "mujoco.dll")
+        lib = ctypes.CDLL(str(next(p for n in names for p in folder.glob(n))))
+        get, set_ = lib._mjPRIVATE__get_xml_precision, lib._mjPRIVATE__set_xml_precision
+    except (StopIteration, OSError, AttributeError):
+        return None
+    get.argtypes, get.restype = [], ctypes.c_int
+    set_.argtypes, set_.restype = [ctypes.c_int], None
+    return get, set_
+
+
+def exact_xml(spec: mujoco.MjSpec) -> str:
+    """``spec``'s MJCF with every number in 17 significant digits, which read back as the
+    same double. MuJoCo's writer prints 6 by default (an export's masses and control
+    ranges were off by up to 3e-6 of their values, measured); only its exported but
+    private, thread-local precision hook raises that. Without the hook: MuJoCo's 6
+    digits (tests/test_scene.py notices)."""
+    hook = _xml_precision_hook()
+    if hook is None:
+        return spec.to_xml()
+    get, set_ = hook
+    before = get()
+    set_(17)
+    try:
+        return spec.to_xml()
+    finally:
+        set_(before)
 
 
 def world_timestep() -> float:
@@ -242,11 +289,10 @@ def build(spec: SceneSpec | None = None) -> Scene:
         arm_root.find("site", "attachment").attach(ind_root)
         T[:3, :3], T[:3, 3] = R_world_base, p_world_base
         prefix = f"{arm_root.model}/"
-    cls = ind_root.find("default", "indenter").geom  # the node pairs use the indenter's contact
     ft = ind_root.find("site", "ft")
     world.sensor.add("force", name="ft_force", site=ft)
     world.sensor.add("torque", name="ft_torque", site=ft)
-    scene = Scene(world, spec, kin, T, prefix=prefix, contact=(cls.solref, cls.solimp))
+    scene = Scene(world, spec, kin, T, prefix=prefix)
     if spec.grid is not None:  # the placeholder block gives way to the tissue's own parts
         patch.remove()
         tissue_class(spec.contact).insert_mjcf(world, scene)

@@ -62,9 +62,7 @@ def run(args) -> int:
     spec = scene.SceneSpec(
         arm=args.arm, indenter=ind, patch_size=(side, side), grid=grid, contact=args.contact
     )
-    sc = scene.build(spec)
-    sc.compile()  # refuse to export what MuJoCo cannot load
-    sc.export(dest)
+    scene.build(spec).export(dest)  # refuses what MuJoCo cannot load
     what = f"{args.grid} x {args.grid} grid, {args.contact} contact" if grid else "no grid"
     print(
         f"scene ({args.arm}, {args.indenter} indenter, {side * 1e3:g} mm patch, {what}) "

@@ -50,11 +50,11 @@ class Tissue(ABC):
         ``dm_control.mjcf`` root, the tissue body's placeholder block removed; ``scene``:
         the :class:`tissuesim.scene.Scene` being built)."""
 
-    @staticmethod
-    def finish_xml(text: str, scene) -> str:
-        """The scene's MJCF text with any parts :meth:`insert_mjcf` could not add through
-        dm_control (by default none: ``text`` itself)."""
-        return text
+    @staticmethod  # noqa: B027 - most tissues add nothing here
+    def finish_spec(spec: mujoco.MjSpec, scene) -> None:
+        """Add to ``spec`` (MuJoCo's model spec of the scene, parsed from the MJCF that
+        :meth:`insert_mjcf` completed) the parts too many for dm_control to write in
+        time; by default none."""
 
     @classmethod
     @abstractmethod

@@ -5,11 +5,22 @@ Each node is a small body on a vertical slide joint carrying a sphere that the
 indenter touches through MuJoCo's soft contact; its element acts on it in the
 passive callback, vectorised over nodes.
 
-- The tangent stiffness is implicit: each step the node's damping is set to
-  ``k_t h`` (consistent tangent ``k_t``, time step ``h``), which the
-  ``implicitfast`` integrator solves implicitly: the applied force is
-  ``F(x_n) + k_t (x_{n+1} - x_n)``, a linearised backward-Euler step of the
-  element spring, stable for any ``k_t h^2 / m`` (stiff elements on light nodes).
+- The tangent stiffness is implicit: a node's inertia is raised by
+  ``k_t h^2`` and it is pushed by ``F(z_n) - k_t h v_n`` (``z`` its height [m],
+  ``F`` its element's upward force [N], ``k_t`` the consistent tangent [N/m],
+  ``h`` the step [s]): ``(m + k_t h^2) (v_{n+1} - v_n) = h (F(z_n) - k_t h v_n
+  + f_c)``, so it feels ``F(z_n) - k_t (z_{n+1} - z_n)``, a linearised
+  backward-Euler step of its element, stable for any ``k_t h^2 / m``. As
+  inertia, which MuJoCo's contact solver sees, not as a damping ``k_t h`` for
+  ``implicitfast`` (the same step for a free node), which it does not: its
+  contact forces, set for the bare mass, then moved a node by
+  ``m / (m + k_t h^2)`` of what they meant (0.27 for 13 mg under Leong's
+  liver), the node overshot the punch's face and, once apart, its element
+  threw it through the punch (measured). The inertia goes into ``dof_M0`` (a
+  slide-only node's mass-matrix entry, which MuJoCo copies, not recomputes)
+  and the armature, with ``k_t`` one step late (MuJoCo builds the mass matrix
+  before the passive callback); the force uses the same ``k_t``. An element
+  that stiffens past that lag's stability limit within a step is refused.
 - Lateral coupling (a membrane of tension ``T``, force ``T (z_j - z_i)`` per
   neighbour) is explicit (MuJoCo tendons with implicit damping diverged,
   measured; a diagonal implicit term drags the membrane's unstretched
@@ -23,8 +34,6 @@ Known artefacts of this path, which the quasi-static path does not have:
 nodes sink into the indenter's soft contact (a fraction of a percent of
 force), and the contact lags the indenter by one step while loading.
 """
-
-import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
@@ -60,47 +69,53 @@ def node_radius(grid: GridSpec) -> float:
     return NODE_RADIUS * grid.cell
 
 
-def insert_nodes(
-    root: ET.Element, grid: GridSpec, face: str, solref, solimp, timestep: float
-) -> None:
-    """Put the node bodies into the ``tissue`` body of a composed scene's XML tree.
+def insert_nodes(spec: mujoco.MjSpec, grid: GridSpec, face: str, timestep: float) -> None:
+    """Put the node bodies ``node0..`` into the ``tissue`` body of a scene's model spec.
 
     Each node: a slide joint along z, a point mass of the cell's tissue, and a
     contact sphere whose top is the surface point. The nodes collide with
     nothing by default; an explicit pair list joins them to the indenter's
-    geom ``face`` (with its ``solref``/``solimp``): MuJoCo's broadphase over
-    thousands of nodes costs more than their contacts.
+    geom ``face`` with that geom's ``solref``/``solimp``: MuJoCo's broadphase
+    over thousands of nodes costs more than their contacts. ``timestep`` [s]:
+    the scene's physics step (:func:`node_mass`).
     """
-    tissue = root.find(".//body[@name='tissue']")
     r = node_radius(grid)
     m = node_mass(grid, timestep)
-    mass = repr(float(m))
-    inertia = repr(float(max(0.4 * m * r**2, 1e-14)))  # MuJoCo refuses < 1e-15
-    contact = root.find("contact")
-    if contact is None:
-        contact = ET.SubElement(root, "contact")
-    pair = {"geom1": face, "condim": "1", "solref": _txt(solref), "solimp": _txt(solimp)}
+    inertia = [max(0.4 * m * r**2, 1e-14)] * 3  # MuJoCo refuses < 1e-15
+    # built in a spec of their own and attached at once: each body added to a spec's tree
+    # ahead of a later body (the kinematic indenter's) costs time in proportion to the
+    # bodies (128 x 128 nodes: 40 s, measured); the attachment's prefix names them
+    nodes = mujoco.MjSpec()
     for i, (x, y) in enumerate(grid.node_xy()):
-        body = ET.SubElement(tissue, "body", name=f"node{i}", pos=f"{float(x)!r} {float(y)!r} 0")
-        ET.SubElement(body, "joint", name=f"node{i}", type="slide", axis="0 0 1")
-        ET.SubElement(body, "inertial", pos="0 0 0", mass=mass, diaginertia=f"{inertia} " * 3)
-        ET.SubElement(
-            body,
-            "geom",
-            name=f"node{i}",
-            type="sphere",
-            size=repr(float(r)),
-            pos=f"0 0 {-float(r)!r}",
-            contype="0",
-            conaffinity="0",
-            condim="1",
-            rgba="0.75 0.35 0.35 1",
+        body = nodes.worldbody.add_body(
+            name=str(i),
+            pos=[x, y, 0.0],
+            mass=m,
+            ipos=[0, 0, 0],
+            inertia=inertia,
+            explicitinertial=True,  # as an <inertial> element: never from the geom
         )
-        ET.SubElement(contact, "pair", geom2=f"node{i}", **pair)
-
-
-def _txt(values) -> str:
-    return " ".join(repr(float(v)) for v in values)
+        body.add_joint(name=str(i), type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+        body.add_geom(
+            name=str(i),
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[r, 0, 0],
+            pos=[0, 0, -r],
+            contype=0,
+            conaffinity=0,
+            condim=1,
+            rgba=[0.75, 0.35, 0.35, 1],
+        )
+    spec.attach(nodes, frame=spec.body("tissue").add_frame(), prefix="node")
+    indenter = spec.geom(face)
+    for i in range(grid.n):
+        spec.add_pair(
+            geomname1=face,
+            geomname2=f"node{i}",
+            condim=1,
+            solref=indenter.solref,
+            solimp=indenter.solimp,
+        )
 
 
 class NodeTissue(Tissue):
@@ -117,21 +132,12 @@ class NodeTissue(Tissue):
 
     @staticmethod
     def insert_mjcf(root, scene) -> None:
-        pass  # its nodes go in as text (finish_xml)
+        pass  # its nodes go into MuJoCo's model spec (finish_spec)
 
     @staticmethod
-    def finish_xml(text: str, scene) -> str:
-        # the nodes go in as text: dm_control took 17 s to write 32 x 32 nodes' contact
-        # pairs (1.7 s for the bodies alone); ElementTree takes 0.06 s
-        tree = ET.fromstring(text)
-        insert_nodes(
-            tree,
-            scene.spec.grid,
-            scene.face_geom,
-            *scene.contact,
-            timestep=float(scene.root.option.timestep),
-        )
-        return ET.tostring(tree, encoding="unicode")
+    def finish_spec(spec: mujoco.MjSpec, scene) -> None:
+        # not through dm_control: it took 17 s to write 32 x 32 nodes' contact pairs
+        insert_nodes(spec, scene.spec.grid, scene.face_geom, spec.option.timestep)
 
     @classmethod
     def from_scene(cls, scene, model, tissue) -> "NodeTissue":
@@ -148,12 +154,14 @@ class NodeTissue(Tissue):
         if self.qadr.stop - self.qadr.start != grid.n:
             raise SceneError("node joints are not contiguous in the compiled model")
         self.face = model.geom(face_geom).id
-        self.weight = node_mass(grid, model.opt.timestep) * -model.opt.gravity[2]  # [N] up
-        self._base_damping = model.dof_damping[self.dadr].copy()
+        self.mass = node_mass(grid, model.opt.timestep)  # [kg]
+        self.weight = self.mass * -model.opt.gravity[2]  # [N] up
+        self._M0 = model.dof_M0[self.dadr].copy()  # [kg] the nodes' compiled inertia
+        self._armature = model.dof_armature[self.dadr].copy()
+        self._kt = np.zeros(grid.n)  # [N/m] the tangent in this step's mass matrix
+        self._stepped = False  # whether that tangent is of a step (h > 0)
         self._reaction = 0.0
         self._force = np.zeros(grid.n)  # upward force on each node [N] (elements + lateral)
-        self._damping = self._base_damping.copy()
-        self._old_damping = self._base_damping.copy()
         self._data: mujoco.MjData | None = None
 
     def depths(self, data: mujoco.MjData) -> np.ndarray:
@@ -184,21 +192,27 @@ class NodeTissue(Tissue):
             lap = laplacian(z.reshape(self.grid.ny, self.grid.nx), self.grid.fixed_edges)
             force = force + T * lap.ravel()
         self._reaction = float(force.sum())
-        force = force + self.weight
+        step = m.opt.timestep  # the step about to be taken
+        force = force + self.weight - self._kt * step * d.qvel[self.dadr]
         if not np.all(np.isfinite(force)):
             raise SimulationError(f"non-finite node force at t = {d.time:.6f} s")
         self._force = force
-        step = h if h > 0 else m.opt.timestep
-        new = self._base_damping + np.maximum(kt, 0.0) * step
-        self._old_damping = m.dof_damping[self.dadr].copy()
-        m.dof_damping[self.dadr] = new
-        self._damping = new
+        kt = np.maximum(kt, 0.0)
+        # the lagged step is stable while the stiffness its inertia missed stays below
+        # twice the one it holds plus 4 m / h^2 (linear analysis); beyond, a silent launch.
+        # Not on the first step: the evaluation before it, at rest, has no tangent (h = 0)
+        unstable = kt * step**2 >= 2.0 * self._kt * step**2 + 4.0 * self.mass
+        if self._stepped and np.any(unstable):
+            i = int(np.argmax(unstable))
+            raise SimulationError(
+                f"node {i} stiffened from {self._kt[i]:.3g} to {kt[i]:.3g} N/m in one step at "
+                f"t = {d.time:.6f} s, faster than the MuJoCo-contact tissue's implicit "
+                "stiffness follows (it takes the stiffness one step late); use --contact tissue"
+            )
+        self._kt, self._stepped = kt, h > 0
+        inertia = self._kt * step**2  # [kg] the implicit spring's, from the next step on
+        m.dof_M0[self.dadr] = self._M0 + inertia
+        m.dof_armature[self.dadr] = self._armature + inertia
 
     def _apply(self, m: mujoco.MjModel, d: mujoco.MjData, new_step: bool) -> None:
-        if new_step:
-            # MuJoCo applied last step's damping in this call; the implicit solve
-            # will use the new one: make the explicit part match
-            corr = (self._damping - self._old_damping) * d.qvel[self.dadr]
-            d.qfrc_passive[self.dadr] += self._force - corr
-        else:  # a repeated evaluation within the step: damping already current
-            d.qfrc_passive[self.dadr] += self._force
+        d.qfrc_passive[self.dadr] += self._force
