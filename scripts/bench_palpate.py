@@ -133,9 +133,10 @@ def _child_cpu_s() -> float:
 
 def main_job(repeats: int) -> dict:
     """``tissuesim palpate`` on its defaults in a fresh folder, with all its outputs and
-    without the recording and the plot: wall and CPU (user + system, every thread) time
-    [s] with start-up, and the load average (1 min) before each run. On a shared machine
-    the wall time follows the load; the CPU time much less."""
+    without the recording and the plot: wall and CPU (user + system, every thread, and
+    the writer process that draws the plot and records) time [s] with start-up, and the
+    load average (1 min) before each run. On a shared machine the wall time follows the
+    load; the CPU time much less."""
     exe = Path(sys.executable).with_name("tissuesim")
     # as on a user's machine: bytecode cached (some sandboxes set PYTHONDONTWRITEBYTECODE)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}

@@ -2,13 +2,23 @@
 request discarding a run's outputs."""
 
 import os
+import signal
 import stat
+import sys
+import tempfile
 
 import numpy as np
 import pytest
 
 from tissuesim.errors import OutputError
-from tissuesim.outputs import Transaction, check_output, is_stream, write_csv
+from tissuesim.outputs import (
+    Transaction,
+    WriterProcess,
+    check_output,
+    is_stream,
+    write_csv,
+    writer_process,
+)
 from tissuesim.stopping import Interrupted, clear_stop, remove_temporaries, stop, stop_signal
 
 
@@ -93,3 +103,107 @@ def test_a_link_to_a_fifo_is_written_through_the_link(tmp_path):
     os.mkfifo(fifo)
     os.symlink(fifo, link)
     assert check_output(link) == link and is_stream(link)
+
+
+PROBE = """
+import atexit, contextlib, sys, time
+from tissuesim.errors import OutputError
+
+atexit.register(lambda: print("teardown", file=sys.stderr))  # skipped: the child just ends
+
+@contextlib.contextmanager
+def _writer():
+    def call(name, *args, **kwargs):
+        if name == "append":
+            with open(args[0], "a") as f:
+                f.write(args[1] + kwargs.get("end", ""))
+        elif name == "warn":
+            print(args[0], file=sys.stderr)
+        elif name == "refuse":
+            raise OutputError(args[0])
+        elif name == "sleep":
+            time.sleep(args[0])
+        else:
+            raise KeyError(name)
+
+    yield call
+    print("closed", file=sys.stderr)
+"""
+
+
+@pytest.fixture
+def probe(tmp_path, monkeypatch):
+    """A module the writer child can serve (on its PYTHONPATH)."""
+    (tmp_path / "writer_probe.py").write_text(PROBE)
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    return "writer_probe"
+
+
+def test_a_writer_process_runs_the_calls_in_order_and_ends(probe, tmp_path, capsys):
+    out = tmp_path / "out.txt"
+    with writer_process(probe) as writer:
+        writer.send(probe, "append", str(out), "a")
+        writer.send(probe, "warn", "a warning of the child")
+        writer.send(probe, "append", str(out), np.arange(3).tobytes().hex(), end="\n")
+    assert out.read_text() == "a" + np.arange(3).tobytes().hex() + "\n"
+    assert writer._proc.returncode == 0
+    # passed on, and the module's writer closed when the input ended
+    assert capsys.readouterr().err == "a warning of the child\nclosed\n"
+
+
+def test_a_writer_process_s_refusal_is_one_output_error(probe):
+    writer = WriterProcess.start((probe,))
+    writer.send(probe, "warn", "noise before")
+    writer.send(probe, "refuse", "x.png: cannot write (No space left on device)")
+    with pytest.raises(OutputError, match=r"^x.png: cannot write \(No space left on device\)$"):
+        writer.close()
+
+
+def test_a_writer_process_s_bug_is_raised_with_its_traceback(probe):
+    writer = WriterProcess.start((probe,))
+    writer.send(probe, "bogus")
+    with pytest.raises(RuntimeError, match=r"(?s)exit status 1.*KeyError: 'bogus'"):
+        writer.close()
+
+
+def test_a_failed_run_kills_its_writer_process(probe):
+    with pytest.raises(KeyError), writer_process(probe) as writer:
+        raise KeyError("the run failed")
+    assert writer._proc.returncode == -signal.SIGKILL  # not left to finish
+    writer = WriterProcess.start((probe,))
+    writer.send(probe, "refuse", "never reported")
+    writer._proc.wait(timeout=60)  # the call reached it at once
+    writer.close(failed=True)  # the run's own error is the one raised
+
+
+def test_a_signal_while_waiting_for_the_writer_kills_it(probe, monkeypatch):
+    """Ctrl-C while the caller waits: the child is ended before the caller discards the
+    files it was writing."""
+    writer = WriterProcess.start((probe,))
+    writer.send(probe, "sleep", 60.0)
+    wait = writer._proc.wait
+    interrupted = []
+
+    def interrupt_once(*args, **kwargs):
+        if not interrupted:
+            interrupted.append(True)
+            raise KeyboardInterrupt
+        return wait(*args, **kwargs)
+
+    monkeypatch.setattr(writer._proc, "wait", interrupt_once)
+    with pytest.raises(KeyboardInterrupt):
+        writer.close()
+    assert writer._proc.returncode == -signal.SIGKILL
+
+
+def test_without_a_writer_process_the_caller_writes(monkeypatch, probe):
+    with writer_process(probe, enabled=False) as writer:
+        assert writer is None
+    with writer_process() as writer:  # nothing to write
+        assert writer is None
+    with monkeypatch.context() as m:
+        m.setattr(tempfile, "TemporaryFile", lambda: open("/nonexistent/x", "w+b"))
+        assert WriterProcess.start((probe,)) is None
+    monkeypatch.setattr(sys, "executable", "")
+    with writer_process(probe) as writer:
+        assert writer is None

@@ -1,5 +1,6 @@
 """Rerun recordings: read back through rerun's own reader, targets, failure before the run."""
 
+import signal
 import subprocess
 import sys
 import uuid
@@ -244,16 +245,25 @@ def test_control_recording_has_every_case(tmp_path, capsys):
     assert max(desired) == pytest.approx(0.5) and "/control/nominal/error" in chunks
 
 
-def record_palpation(path, arm, indenter, grid, depth=1e-3, rate=100e-3 / 60, hold=0.1):
-    """A short palpation recorded through the Recorder as ``tissuesim palpate`` does."""
+def record_palpation(
+    path, arm, indenter, grid, depth=1e-3, rate=100e-3 / 60, hold=0.1, process=False
+):
+    """A short palpation recorded through the Recorder as ``tissuesim palpate`` does
+    (``process``: by a writer process, as the command does)."""
     from tissuesim import library, protocols, rerun_log
+    from tissuesim.outputs import Transaction, writer_process
     from tissuesim.palpation import Palpation, palpate
     from tissuesim.scene import SceneSpec
 
     spec = SceneSpec(arm=arm, indenter=indenter, grid=grid)
     specific = library.get("beef-liver-nonlinear-specific").specific_params()
     job = Palpation(spec, specific, protocols.ramp_hold(depth, rate, hold, 1e-3), frames_every=20)
-    with rerun_log.Recorder(rerun_log.Target("save", path), "palpate", {}) as log:
+    target = rerun_log.Target("save", path)
+    with (
+        Transaction() as tx,
+        writer_process("tissuesim.rerun_log", enabled=process) as writer,
+        rerun_log.Recorder(target, "palpate", {"tissue": "liver"}, tx, writer) as log,
+    ):
         rec = palpate(job)
         log.palpation(rec)
         log.force_depth(rec)
@@ -318,6 +328,103 @@ def test_the_psm_recording_draws_the_indenter_arm_and_force_where_the_run_had_th
         np.column_stack([rec["depth_m"] * 1e3, rec["force_N"]]),
     )
     assert unshown(rrd) == []
+
+
+def content(path):
+    """Every entity's rows (its components and timelines; rerun's row ids and log times
+    left out), in a canonical order."""
+    out = {}
+    for entity, batches in read_rrd(path).items():
+        rows = []
+        for b in batches:
+            names = [n for n in b.schema.names if ":" in n or n in ("sim_time", "step")]
+            names = [n for n in names if not n.startswith("RecordingInfo")]
+            columns = [b.column(b.schema.names.index(n)).to_pylist() for n in names]
+            rows += [repr((names, row)) for row in zip(*columns, strict=True)]
+        out[entity] = sorted(rows)
+    return out
+
+
+@pytest.mark.parametrize("arm", ["psm", "mocap"])
+def test_a_child_process_records_what_this_process_records(arm, tmp_path):
+    """A recording by a writer process: the same entities, components and rows, and the
+    same views, as the recording made in this process."""
+    from tissuesim.indenters import Indenter
+    from tissuesim.tissue import GridSpec
+
+    here, there = tmp_path / "here.rrd", tmp_path / "there.rrd"
+    grid = GridSpec(4, 4, 0.005)
+    record_palpation(here, arm, Indenter("flat", 0.03), grid)
+    record_palpation(there, arm, Indenter("flat", 0.03), grid, process=True)
+    mine, child = content(here), content(there)
+    assert "/world/tissue/surface" in child and "/metadata" in child
+    assert child == mine
+    assert sorted(map(repr, blueprint_views(there))) == sorted(map(repr, blueprint_views(here)))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["here.rrd", "there.rrd"]
+
+
+def test_the_poses_come_from_the_model_the_run_stepped(tmp_path, monkeypatch):
+    """No second model of the scene (dm_control took 0.14 s to write its MJCF text alone):
+    the run's own poses the arm and the indenter, and one compiled anew without the tissue
+    (a recording without its model) records the same."""
+    import dataclasses
+
+    from tissuesim import library, protocols, rerun_log
+    from tissuesim.indenters import Indenter
+    from tissuesim.palpation import Palpation, palpate
+    from tissuesim.scene import SceneSpec
+    from tissuesim.tissue import GridSpec
+
+    spec = SceneSpec(arm="psm", indenter=Indenter("flat", 0.03), grid=GridSpec(4, 4, 0.005))
+    specific = library.get("beef-liver-nonlinear-specific").specific_params()
+    rec = palpate(Palpation(spec, specific, protocols.ramp_hold(1e-3, 1e-3, 0.1, 1e-3), 5e-4, 20))
+    assert rec.model is not None
+
+    def record(path, r):
+        with rerun_log.Recorder(rerun_log.Target("save", path), "palpate", {}) as log:
+            log.palpation(r)
+            log.blueprint()
+
+    root = type(rec.scene.root)
+    with monkeypatch.context() as m:
+        m.setattr(root, "to_xml_string", lambda *a, **k: pytest.fail("the scene compiled again"))
+        record(tmp_path / "run.rrd", rec)
+    record(tmp_path / "anew.rrd", dataclasses.replace(rec, model=None))
+    assert content(tmp_path / "run.rrd") == content(tmp_path / "anew.rrd")
+
+
+def test_a_failed_run_leaves_no_recording_of_its_child(tmp_path):
+    """The child writes into the file its caller reserved: killed mid-recording, it leaves
+    nothing the caller does not delete."""
+    import time
+
+    from tissuesim import rerun_log
+    from tissuesim.outputs import Transaction, writer_process
+
+    target = rerun_log.Target("save", tmp_path / "run.rrd")
+    with pytest.raises(KeyError):
+        with (
+            Transaction() as tx,
+            writer_process("tissuesim.rerun_log") as writer,
+            rerun_log.Recorder(target, "palpate", {}, tx, writer) as log,
+        ):
+            log.scalars(np.arange(3.0), {"forces/x": np.ones(3)})
+            deadline = time.monotonic() + 60
+            while not any(p.stat().st_size for p in tmp_path.iterdir()):  # it is recording
+                assert time.monotonic() < deadline
+                time.sleep(0.01)
+            raise KeyError("the run failed")
+    assert writer._proc.returncode == -signal.SIGKILL
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_recording_by_a_writer_needs_the_caller_s_transaction(tmp_path):
+    from tissuesim import rerun_log
+    from tissuesim.outputs import writer_process
+
+    target = rerun_log.Target("save", tmp_path / "run.rrd")
+    with pytest.raises(ValueError), writer_process("tissuesim.rerun_log") as writer:
+        rerun_log.Recorder(target, "palpate", {}, None, writer)
 
 
 @pytest.mark.parametrize("kind", ["flat", "wedge", "sphere"])

@@ -5,21 +5,26 @@ into place, so an error never leaves a half-written file behind. Character
 devices and FIFOs (``/dev/null``, a pipe) are written in place, never renamed
 over; a failed write (no space left, ``/dev/full``) is an error. The temporaries
 are registered with :mod:`tissuesim.stopping`, which deletes them when a signal
-stops the run. Also here: the checks of output targets before a run, and CSV and
-strict-JSON writers.
+stops the run. Also here: the checks of output targets before a run, CSV and
+strict-JSON writers, and :class:`WriterProcess`, a child process that writes outputs
+(a plot, a recording) while its caller still runs.
 """
 
 import contextlib
+import importlib
 import math
 import os
+import pickle
 import stat
+import subprocess
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from tissuesim.errors import OutputError
+from tissuesim.errors import OutputError, TissueSimError
 from tissuesim.stopping import add_temporary, check_stop, forget_temporary, remove_temporary
 
 
@@ -258,3 +263,148 @@ def write_json(path: str | Path, obj) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(dest) as tmp:
         tmp.write_text(json.dumps(obj, indent=2) + "\n")
+
+
+class WriterProcess:
+    """A child Python process that writes outputs for its caller, on another core.
+
+    The child imports ``modules`` (and what they import, matplotlib or rerun: half a
+    second each) while the caller works; each module's ``_writer()`` is a context manager
+    giving the callable that takes the calls sent to that module. The caller
+    :meth:`send` s them, pickled, in order; at :meth:`close` the child's input ends,
+    every module's context closes and the child exits. It writes only files its caller
+    reserved (:meth:`Transaction.reserve`), in place: killed at any moment, it leaves
+    nothing the caller's transaction does not delete. It runs in its own session (a
+    Ctrl-C in the terminal reaches the caller, which ends it) and ends when its input
+    does, so it never outlives the command. See :func:`writer_process`.
+    """
+
+    def __init__(self, proc: subprocess.Popen, stderr):
+        self._proc, self._stderr = proc, stderr
+
+    @classmethod
+    def start(cls, modules: tuple[str, ...]) -> "WriterProcess | None":
+        """A child serving ``modules`` (None if no child can start: write here)."""
+        if not sys.executable:
+            return None
+        # this tissuesim in the child, whatever the caller's sys.path; -P: no current
+        # folder on its path (a local matplotlib.py must not shadow the library)
+        root = str(Path(__file__).resolve().parents[1])
+        path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
+        try:
+            stderr = tempfile.TemporaryFile()  # a file, not a pipe: the child never blocks on it
+        except OSError:
+            return None
+        try:
+            proc = subprocess.Popen(
+                [sys.executable, "-P", "-c", _CHILD, *modules],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=stderr,
+                env={**os.environ, "PYTHONPATH": path},
+                start_new_session=True,
+            )
+        except OSError:
+            stderr.close()
+            return None
+        return cls(proc, stderr)
+
+    def send(self, module: str, name: str, *args, **kwargs) -> None:
+        """Have the child's ``module`` writer take ``name(*args, **kwargs)`` (arguments
+        pickled: numpy arrays as their bytes)."""
+        try:
+            call = (module, name, args, kwargs)
+            pickle.dump(call, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self._proc.stdin.flush()  # the child starts on it now
+        except BrokenPipeError:  # the child ended early: close() says why
+            pass
+
+    def close(self, failed: bool = False) -> None:
+        """End the child: killed when ``failed`` (the caller's run failed: what the child
+        wrote goes with the caller's transaction), else its input closed and the child
+        waited for. Its warnings go to stderr; a failure raises: exit status 2 is a
+        :class:`~tissuesim.errors.TissueSimError`, an :class:`OutputError` with its one
+        line; any other a RuntimeError with the child's traceback."""
+        proc = self._proc
+        if failed:
+            proc.kill()
+        with contextlib.suppress(BrokenPipeError):
+            proc.stdin.close()
+        try:
+            code = proc.wait()
+        except BaseException:  # a signal: the run is discarded, and the child with it first
+            proc.kill()
+            proc.wait()
+            raise
+        self._stderr.seek(0)
+        err = self._stderr.read().decode(errors="replace")
+        self._stderr.close()
+        if failed:
+            return
+        if code == 2:
+            lines = err.strip().splitlines()
+            raise OutputError(lines[-1] if lines else "a writer process failed")
+        if code != 0:
+            raise RuntimeError(f"a writer process failed (exit status {code}):\n{err}")
+        if err:
+            sys.stderr.write(err)
+
+
+@contextlib.contextmanager
+def writer_process(*modules: str, enabled: bool = True) -> Iterator[WriterProcess | None]:
+    """A :class:`WriterProcess` serving ``modules`` for the body (None without modules,
+    when not ``enabled`` or when none could start: the caller writes in this process),
+    closed when the body ends: waited for, or killed if the body raised. Leave it before
+    committing the transaction its files belong to."""
+    writer = WriterProcess.start(modules) if enabled and modules else None
+    if writer is None:
+        yield None
+        return
+    try:
+        yield writer
+    except BaseException:
+        writer.close(failed=True)
+        raise
+    writer.close()
+
+
+_CHILD = "from tissuesim.outputs import _serve_child; _serve_child()"
+
+
+def _serve_child() -> None:
+    """A :class:`WriterProcess` child: the writers of the modules named in ``sys.argv``
+    take the calls read from stdin; exit status 2 and the message on stderr for a
+    :class:`~tissuesim.errors.TissueSimError`."""
+    import queue
+    import threading
+
+    # read as the caller sends, while a writer works: the caller never waits on a full pipe
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+
+    def read() -> None:
+        try:
+            while True:
+                inbox.put(pickle.load(sys.stdin.buffer))
+        except EOFError:
+            pass
+        finally:
+            inbox.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    status = 0
+    try:
+        with contextlib.ExitStack() as stack:
+            writers = {
+                m: stack.enter_context(importlib.import_module(m)._writer()) for m in sys.argv[1:]
+            }
+            while (call := inbox.get()) is not None:
+                module, name, args, kwargs = call
+                writers[module](name, *args, **kwargs)
+    except TissueSimError as exc:
+        print(exc, file=sys.stderr)
+        status = 2
+    # every file is closed (written, or refused and left to the caller to discard): skip the
+    # interpreter's teardown, 0.3 s of CPU with matplotlib and rerun loaded that the caller
+    # would wait for
+    sys.stderr.flush()
+    os._exit(status)

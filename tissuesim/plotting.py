@@ -2,14 +2,23 @@
 
 Figures are made with ``matplotlib.figure.Figure`` and saved through the Agg
 canvas, never through ``pyplot``: no GUI backend, no global figure state, and
-a quarter second less start-up.
+a quarter second less start-up. :func:`draw` has a figure drawn by a child process
+(:class:`~tissuesim.outputs.WriterProcess`) that imported matplotlib while the caller
+ran its simulation.
 """
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
 
-from tissuesim.outputs import atomic_path
+from tissuesim.errors import OutputError
+from tissuesim.outputs import WriterProcess, atomic_path
+
+_IN_PLACE = False
+"""True in a :class:`~tissuesim.outputs.WriterProcess` child: its file is the temporary
+its caller reserved (:meth:`tissuesim.outputs.Transaction.reserve`), written in place, so
+that a child killed at any moment leaves no file of its own behind."""
 
 
 def _figure(layout="constrained", **kw):
@@ -30,12 +39,45 @@ def _lay_out_once(fig) -> None:
 
 
 def _save(fig, path: str | Path) -> None:
-    """Write ``fig`` as PNG to ``path`` atomically."""
+    """Write ``fig`` as PNG to ``path`` atomically (in a writer child: in place, into its
+    caller's temporary)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     FigureCanvasAgg(fig)
+    if _IN_PLACE:
+        try:
+            fig.savefig(path, dpi=120, format="png")
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        return
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
+
+
+def draw(writer: WriterProcess | None, figure, path: Path, *args, **kwargs) -> None:
+    """``figure(path, *args, **kwargs)``, a ``plot_*`` function of this module, drawn by
+    ``writer`` (a :class:`~tissuesim.outputs.WriterProcess` serving this module: ``path``
+    must be a file reserved for it, written in place; what drawing raises is raised when
+    the writer closes) or, with None, here."""
+    if globals().get(figure.__name__) is not figure or not figure.__name__.startswith("plot_"):
+        raise ValueError(f"{figure.__name__} is not a plot_* figure of {__name__}")
+    if writer is None:
+        figure(path, *args, **kwargs)
+    else:
+        writer.send(__name__, figure.__name__, path, *args, **kwargs)
+
+
+@contextlib.contextmanager
+def _writer():
+    """This module in a :class:`~tissuesim.outputs.WriterProcess` child: matplotlib
+    imported at once, then each figure sent drawn in place (:data:`_IN_PLACE`)."""
+    global _IN_PLACE
+    import matplotlib.figure  # noqa: F401  (imported while the caller runs)
+    import matplotlib.layout_engine  # noqa: F401
+    from matplotlib.backends import backend_agg  # noqa: F401
+
+    _IN_PLACE = True
+    yield lambda name, *args, **kwargs: globals()[name](*args, **kwargs)
 
 
 def plot_force_curves(

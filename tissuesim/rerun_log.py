@@ -22,9 +22,15 @@ an arrow at the contact point. Force against depth is a 2-D plot with y up.
 The blueprint is built from what was logged, so every entity is in a view; it is
 sent when the recording closes if the command did not send one. The entity tree
 is in ``docs/recordings.md``. ``palpate`` streams while it runs (every 100
-recorded samples), so a spawned or served viewer shows the run as it goes.
+recorded samples), so a spawned or served viewer shows the run as it goes. A
+saved recording can be written by a child process (``Recorder(writer=...)``, a
+:class:`~tissuesim.outputs.WriterProcess`) that imports rerun while the caller runs;
+what MuJoCo computes for it (the poses) is computed here, so that the child needs
+rerun alone.
 """
 
+import contextlib
+import functools
 import os
 import platform
 import sys
@@ -34,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from tissuesim.errors import DataFileError
-from tissuesim.outputs import Transaction, is_stream
+from tissuesim.outputs import Transaction, WriterProcess, is_stream
 from tissuesim.stopping import Interrupted, clear_stop
 
 FRAMES_PER_SECOND = 30.0
@@ -86,6 +92,74 @@ def _has_display() -> bool:
 
 
 @dataclass(frozen=True)
+class _Geom:
+    """One geom of the indenter as a recording draws it, in its body's frame: position
+    [m], orientation (MuJoCo wxyz), colour (RGBA, 0..255) and shape: MuJoCo's type and
+    sizes [m], and a mesh's vertices [m] and triangles."""
+
+    name: str
+    pos: np.ndarray
+    quat: np.ndarray
+    color: np.ndarray
+    kind: str  # box, sphere, ellipsoid, cylinder or mesh
+    size: np.ndarray
+    vertices: np.ndarray | None = None
+    triangles: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class SceneView:
+    """What a recording shows of a :class:`tissuesim.scene.Scene` that does not change
+    over a run, in plain values (it pickles for a child process).
+
+    Attributes:
+        nx, ny: nodes per side; cell: node spacing [m].
+        node_xy: the nodes' world x, y [m] ``(n, 2)``, x fastest.
+        patch_size, patch_center: the patch's sides and centre [m].
+        geoms: the indenter's geoms; arm: whether an arm carries it (else the kinematic
+            indenter).
+    """
+
+    nx: int
+    ny: int
+    cell: float
+    node_xy: np.ndarray
+    patch_size: tuple[float, float]
+    patch_center: tuple[float, float]
+    geoms: tuple[_Geom, ...]
+    arm: bool
+
+    @classmethod
+    def of(cls, scene, poser: "_Poser") -> "SceneView":
+        spec = scene.spec
+        grid = spec.grid
+        return cls(
+            grid.nx,
+            grid.ny,
+            grid.cell,
+            grid.node_xy() + np.asarray(spec.patch_center),
+            tuple(spec.patch_size),
+            tuple(spec.patch_center),
+            tuple(poser.geoms()),
+            poser.arm,
+        )
+
+
+def _forwarded(method):
+    """A logging call that a :class:`Recorder` with a writer process sends to it (its
+    arguments pickled) rather than running here; nothing with ``--rerun off``."""
+
+    @functools.wraps(method)
+    def call(self, *args, **kwargs):
+        if self._writer is not None:
+            self._writer.send(__name__, method.__name__, *args, **kwargs)
+        elif self.rec is not None:
+            method(self, *args, **kwargs)
+
+    return call
+
+
+@dataclass(frozen=True)
 class _Plot2D:
     """A static x-y curve's extent and axis names, for its view."""
 
@@ -101,19 +175,34 @@ class Recorder:
     A saved recording goes to a temporary file: with ``outputs`` (an
     :class:`Transaction`) it is committed with the command's other outputs,
     else it is moved into place when the context exits without an error. On
-    any error (or interrupt) the temporary file is deleted.
+    any error (or interrupt) the temporary file is deleted. With ``writer`` (a
+    :class:`~tissuesim.outputs.WriterProcess` serving this module), a recording saved
+    into ``outputs`` is written by that child process: rerun's import and logging (one
+    second of the main job) leave this process, which never imports rerun; the caller
+    closes the writer before committing ``outputs``.
     """
 
     def __init__(
-        self, target: Target, name: str, metadata: dict, outputs: Transaction | None = None
+        self,
+        target: Target,
+        name: str,
+        metadata: dict,
+        outputs: Transaction | None = None,
+        writer: WriterProcess | None = None,
     ):
         self.target, self.name, self.metadata = target, name, metadata
         self.rec = None
         self._outputs = outputs
         self._own: Transaction | None = None
+        if writer is not None and outputs is None:
+            raise ValueError("a recording written by a writer process needs its outputs")
+        self._writer = writer if target.mode == "save" else None
+        self._in_place = False  # a writer's: the target is its caller's reserved file
+        self._mujoco = ""  # a writer's: the caller's MuJoCo version (no import for it)
         self._logged = (0, 0)  # palpation samples and surface frames already sent
         self._depth_scale = 0.0
-        self._poser: _Poser | None = None
+        self._poser: _Poser | None = None  # where the run's poses are computed
+        self._view: SceneView | None = None  # where they are logged
         # what the blueprint shows, in logging order: series paths (with their unit when
         # known), 2-D plots, and the roots of the other views
         self._series: dict[str, str] = {}
@@ -125,15 +214,21 @@ class Recorder:
     def __enter__(self) -> "Recorder":
         if self.target.mode == "off":
             return self
-        import rerun as rr
-
         if self.target.notice:
             print(self.target.notice, file=sys.stderr)
-        self.rec = rr.RecordingStream(f"tissuesim-{self.name}")
-        if self.target.mode == "save":
+        if self.target.mode == "save" and not self._in_place:
             if self._outputs is None:
                 self._own = Transaction()
-            self.rec.save((self._outputs or self._own).reserve(self.target.path))
+            path = (self._outputs or self._own).reserve(self.target.path)
+            if self._writer is not None:
+                meta = (self.name, self.metadata, _mujoco_version())
+                self._writer.send(__name__, "open", path, *meta)
+                return self
+        import rerun as rr
+
+        self.rec = rr.RecordingStream(f"tissuesim-{self.name}")
+        if self.target.mode == "save":
+            self.rec.save(self.target.path if self._in_place else path)
         elif self.target.mode == "spawn":
             try:
                 self.rec.spawn()
@@ -146,7 +241,7 @@ class Recorder:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if self.rec is None:
+        if self.rec is None:  # off, or the writer's (it closes the recording when it ends)
             return
         try:
             if exc is None and self._sent != self._content():
@@ -167,7 +262,6 @@ class Recorder:
 
     # ------------------------------------------------------------- content
     def _metadata(self) -> None:
-        import mujoco
         import rerun as rr
 
         import tissuesim
@@ -176,7 +270,7 @@ class Recorder:
             **self.metadata,
             "software": {
                 "tissuesim": tissuesim.__version__,
-                "mujoco": mujoco.__version__,
+                "mujoco": self._mujoco or _mujoco_version(),
                 "rerun": rr.__version__,
                 "python": platform.python_version(),
             },
@@ -188,6 +282,7 @@ class Recorder:
         )
         self._views["metadata"] = "text"
 
+    @_forwarded
     def scalars(
         self,
         t: np.ndarray,
@@ -198,8 +293,6 @@ class Recorder:
         """Time series [SI] under their entity paths, as whole columns (``step0``: the
         ``step`` index of the first sample; ``units``: path -> SI unit, named in the
         plot's title)."""
-        if self.rec is None:
-            return
         import rerun as rr
 
         index = [
@@ -215,6 +308,7 @@ class Recorder:
             )
             self._series.setdefault(path, (units or {}).get(path, ""))
 
+    @_forwarded
     def curve_2d(
         self,
         path: str,
@@ -225,8 +319,6 @@ class Recorder:
     ) -> None:
         """A static x-y line in a 2-D view with +y up, like a plot (the defaults name the
         force [N] against depth [mm] curve every caller logs)."""
-        if self.rec is None:
-            return
         import rerun as rr
 
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
@@ -241,7 +333,7 @@ class Recorder:
         frames (surface, nodes, indenter, arm, contact point and tool force). Call it
         with growing recordings of one run (live streaming), or once with the finished
         one."""
-        if self.rec is None:
+        if self.rec is None and self._writer is None:
             return
         j0, s0 = self._logged
         j1, s1 = rec.t.size, rec.frames.shape[0]
@@ -251,52 +343,59 @@ class Recorder:
             units = {c.path: c.unit for c in rec.columns}
             self.scalars(rec.t[j0:j1], series, step0=j0, units=units)
         if s0 == 0 and s1 > 0:
-            self._scene(rec)
+            self._poser = _Poser(rec.scene, rec.model)
+            self._scene(SceneView.of(rec.scene, self._poser))
         for a in range(s0, s1, _FRAMES_PER_SEND):  # bounded memory for a long run's frames
-            self._frames(rec, a, min(a + _FRAMES_PER_SEND, s1))
+            b = min(a + _FRAMES_PER_SEND, s1)
+            snaps_t = rec.frames_t[a:b]
+            k = np.searchsorted(rec.t, snaps_t).clip(0, rec.t.size - 1)  # their samples
+            tip = np.column_stack([rec[f"tip_{x}_m"][k] for x in "xyz"])
+            arm = self._poser.arm
+            q = np.column_stack([rec[c][k] for c in rec.joint_columns]) if arm else None
+            poses = self._poser.poses(q, tip)
+            self._frames(rec.frames[a:b], snaps_t, tip, *poses, rec["arm_force_N"][k])
         if self.target.mode in ("spawn", "serve") and self._sent != self._content():
             self.blueprint()  # a live viewer lays the run out while it goes
 
-    def _scene(self, rec) -> None:
+    @_forwarded
+    def _scene(self, view: SceneView) -> None:
         """What does not change over a run, logged once: the z-up world, the surface's
         triangles, the indenter's geoms in its frame, and the styles of the moving parts."""
         import rerun as rr
 
-        sc = rec.scene
-        grid = sc.spec.grid
+        self._view = view
         log = self.rec.log
         log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        triangles = _grid_triangles(grid.nx, grid.ny)
+        triangles = _grid_triangles(view.nx, view.ny)
         log("world/tissue/surface", rr.Mesh3D.from_fields(triangle_indices=triangles), static=True)
-        log("world/tissue/nodes", rr.Points3D.from_fields(radii=0.1 * grid.cell), static=True)
+        log("world/tissue/nodes", rr.Points3D.from_fields(radii=0.1 * view.cell), static=True)
         log("world/contact/point", rr.Points3D.from_fields(radii=1e-3), static=True)
-        self._poser = _Poser(sc)
-        for name, parts in self._poser.geoms():
-            for archetype in parts:
-                log(f"world/indenter/{name}", archetype, static=True)
-        if self._poser.arm:
+        for g in view.geoms:
+            for archetype in _geom_archetypes(g):
+                log(f"world/indenter/{g.name}", archetype, static=True)
+        if view.arm:
             log("world/arm/links", rr.LineStrips3D.from_fields(radii=2e-3), static=True)
             log("world/arm/joints", rr.Points3D.from_fields(radii=3e-3), static=True)
         arrow = rr.Arrows3D.from_fields(radii=5e-4, colors=[40, 110, 220])
         log("world/contact/force", arrow, static=True)
         self._views["world"] = "3d"
         # a close-up of the patch: the whole arm (half a metre) would make it a speck
-        side = max(sc.spec.patch_size)
-        target = np.array([*sc.spec.patch_center, 0.0])
+        side = max(view.patch_size)
+        target = np.array([*view.patch_center, 0.0])
         self._eye = (target, target + side * np.array([1.2, -2.0, 1.4]))
 
-    def _frames(self, rec, s0: int, s1: int) -> None:
-        """Frames ``s0:s1`` of ``rec``, one call per entity: surface mesh and nodes, the
-        indenter's pose, the arm's links and joints, the contact point and the tool force."""
+    @_forwarded
+    def _frames(self, snaps, snaps_t, tip, chain, p_world_ind, q_world_ind, force) -> None:
+        """Frames of the node depths ``snaps`` [m] ``(F, n)`` at ``snaps_t`` [s], one call
+        per entity: surface mesh and nodes, the contact point ``tip`` [m] ``(F, 3)``, the
+        indenter's pose and the arm's links and joints (:meth:`_Poser.poses`), and the
+        tool force ``force`` [N] ``(F,)`` (the F/T sensor's)."""
         import rerun as rr
 
-        sc = rec.scene
-        xy = sc.spec.grid.node_xy() + np.asarray(sc.spec.patch_center)
-        snaps, snaps_t = rec.frames[s0:s1], rec.frames_t[s0:s1]
         F, n = snaps.shape
         self._depth_scale = max(self._depth_scale, float(np.max(snaps)), 1e-9)
         pts = np.empty((F, n, 3))
-        pts[:, :, :2], pts[:, :, 2] = xy, -snaps
+        pts[:, :, :2], pts[:, :, 2] = self._view.node_xy, -snaps
         pts = pts.reshape(F * n, 3)
         colors = _depth_colors(snaps.ravel() / self._depth_scale)
         index = [rr.TimeColumn("sim_time", duration=snaps_t)]
@@ -310,11 +409,7 @@ class Recorder:
             "world/tissue/nodes",
             rr.Points3D.columns(positions=pts, colors=colors).partition([n] * F),
         )
-        k = np.searchsorted(rec.t, snaps_t).clip(0, rec.t.size - 1)
-        tip = np.column_stack([rec[f"tip_{a}_m"][k] for a in "xyz"])
         send("world/contact/point", rr.Points3D.columns(positions=tip))
-        q = np.column_stack([rec[c][k] for c in rec.joint_columns]) if self._poser.arm else None
-        chain, p_world_ind, q_world_ind = self._poser.poses(q, tip)
         send(
             "world/indenter",
             rr.Transform3D.columns(translation=p_world_ind, quaternion=_xyzw(q_world_ind)),
@@ -327,22 +422,20 @@ class Recorder:
                 "world/arm/joints",
                 rr.Points3D.columns(positions=chain.reshape(F * m, 3)).partition([m] * F),
             )
-        force = rec["arm_force_N"][k]  # the F/T sensor, positive pressing: the tissue pushes up
-        vectors = np.zeros((F, 3))
+        vectors = np.zeros((F, 3))  # the F/T force, positive pressing: the tissue pushes up
         vectors[:, 2] = FORCE_ARROW_SCALE * force
         labels = [f"{f:.3g} N" for f in force]
         send(
             "world/contact/force", rr.Arrows3D.columns(origins=tip, vectors=vectors, labels=labels)
         )
 
+    @_forwarded
     def stiffness_map(self, m, det) -> None:
         """A :class:`tissuesim.detection.StiffnessMap` ``m`` and its detection ``det``:
         ``map/stiffness`` (an RGB image, pale to dark with stiffness, row 0 at the highest
         y), ``map/stiffness_N_per_m`` (the values as a tensor) and the detection (centre,
         equivalent ellipse) in image pixels under ``map/detection``."""
         rec = self.rec
-        if rec is None:
-            return
         import math
 
         import rerun as rr
@@ -378,13 +471,12 @@ class Recorder:
         """The finished run's force [N] against depth [mm], a static 2-D plot (y up)."""
         self.curve_2d("force_vs_depth", rec["depth_m"] * 1e3, rec["force_N"])
 
+    @_forwarded
     def blueprint(self) -> None:
         """Send the layout of what has been logged: the 3-D scene (a close-up of the patch
         and the whole arm), the stiffness map, one plot per series group (``forces``,
         ``depth``, ``joints``...), the 2-D plots and the metadata, so every entity is in a
         view. Called again after more was logged, it sends the layout anew."""
-        if self.rec is None:
-            return
         self.rec.send_blueprint(self._blueprint())
         self._sent = self._content()
 
@@ -445,27 +537,31 @@ class Recorder:
 
 class _Poser:
     """The arm's and indenter's poses in the world from recorded samples, through the
-    scene's own MuJoCo model (the one the run stepped, without its tissue: the grid
-    moves nothing posed here and costs 0.1 s of compile at 32 x 32 nodes, 9 ms without).
+    MuJoCo model the run stepped (its tissue moves nothing posed here) or, without it, the
+    scene's compiled anew without its tissue (0.15 s, most of it dm_control writing the
+    MJCF text).
 
     Args:
-        scene: a :class:`tissuesim.scene.Scene`.
+        scene: a :class:`tissuesim.scene.Scene`; model: the compiled model (None: compile
+            the scene's).
     """
 
-    def __init__(self, scene):
+    def __init__(self, scene, model=None):
         import mujoco
 
         self._mj = mujoco
-        # a live stream calls this mid-run: compiling evaluates the new model, and the
-        # running tissue's passive callback raises on a model it cannot yet tell apart
-        callback = mujoco.get_mjcb_passive()
-        mujoco.set_mjcb_passive(None)
-        try:
-            self.model = mujoco.MjModel.from_xml_string(
-                scene.root.to_xml_string(), scene.root.get_assets()
-            )
-        finally:
-            mujoco.set_mjcb_passive(callback)
+        if model is None:
+            # a live stream calls this mid-run: compiling evaluates the new model, and the
+            # running tissue's passive callback raises on a model it cannot yet tell apart
+            callback = mujoco.get_mjcb_passive()
+            mujoco.set_mjcb_passive(None)
+            try:
+                model = mujoco.MjModel.from_xml_string(
+                    scene.root.to_xml_string(), scene.root.get_assets()
+                )
+            finally:
+                mujoco.set_mjcb_passive(callback)
+        self.model = model
         m = self.model
         self.data = mujoco.MjData(m)
         mujoco.mj_kinematics(m, self.data)
@@ -484,40 +580,43 @@ class _Poser:
             self.mocap = int(m.body_mocapid[b])
             self.p_tcp_mocap = self.data.mocap_pos[self.mocap] - self.data.site_xpos[self.tcp]
 
-    def geoms(self):
-        """``(name, [archetypes])`` of every geom of the indenter, in its body's frame: a
-        static transform to the geom's frame, then its shape (transparent with edges, so
-        the surface under it stays visible; a mesh is drawn solid)."""
-        import rerun as rr
-
-        m = self.model
+    def geoms(self) -> list[_Geom]:
+        """Every geom of the indenter, in its body's frame."""
+        m, types = self.model, self._mj.mjtGeom
+        kinds = {  # by value: MuJoCo's enums do not hash as the ints of m.geom_type
+            int(types.mjGEOM_BOX): "box",
+            int(types.mjGEOM_SPHERE): "sphere",
+            int(types.mjGEOM_ELLIPSOID): "ellipsoid",
+            int(types.mjGEOM_CYLINDER): "cylinder",
+            int(types.mjGEOM_MESH): "mesh",
+        }
+        out = []
         for g in np.flatnonzero(m.geom_bodyid == self.body):
-            name = m.geom(g).name.rsplit("/", 1)[-1] or f"geom_{g}"
-            pose = rr.Transform3D(translation=m.geom_pos[g], quaternion=_xyzw(m.geom_quat[g]))
-            color = (255 * m.geom_rgba[g]).astype(np.uint8)
-            size, kind, fill = m.geom_size[g], m.geom_type[g], "TransparentFillMajorWireframe"
-            types = self._mj.mjtGeom
-            if kind == types.mjGEOM_BOX:
-                shape = rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode=fill)
-            elif kind == types.mjGEOM_SPHERE:
-                shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode=fill)
-            elif kind == types.mjGEOM_ELLIPSOID:
-                shape = rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode=fill)
-            elif kind == types.mjGEOM_CYLINDER:  # MuJoCo: radius, half-length along z
-                shape = rr.Cylinders3D(
-                    lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode=fill
-                )
-            elif kind == types.mjGEOM_MESH:
+            kind = kinds.get(int(m.geom_type[g]))
+            if kind is None:
+                continue  # no indenter has other geoms
+            mesh = {}
+            if kind == "mesh":
                 i = m.geom_dataid[g]
                 v0, f0 = m.mesh_vertadr[i], m.mesh_faceadr[i]
-                shape = rr.Mesh3D(
-                    vertex_positions=m.mesh_vert[v0 : v0 + m.mesh_vertnum[i]],
-                    triangle_indices=m.mesh_face[f0 : f0 + m.mesh_facenum[i]],
-                    albedo_factor=color,
+                mesh = {
+                    "vertices": m.mesh_vert[v0 : v0 + m.mesh_vertnum[i]].copy(),
+                    "triangles": m.mesh_face[f0 : f0 + m.mesh_facenum[i]].copy(),
+                }
+            name = m.geom(g).name.rsplit("/", 1)[-1] or f"geom_{g}"
+            color = (255 * m.geom_rgba[g]).astype(np.uint8)
+            out.append(
+                _Geom(
+                    name,
+                    m.geom_pos[g].copy(),
+                    m.geom_quat[g].copy(),
+                    color,
+                    kind,
+                    m.geom_size[g].copy(),
+                    **mesh,
                 )
-            else:
-                continue  # no indenter has other geoms
-            yield name, [pose, shape]
+            )
+        return out
 
     def poses(self, q: np.ndarray | None, p_tcp_world: np.ndarray):
         """Per frame: the arm's chain (base, every joint, contact point) ``(F, m, 3)`` [m]
@@ -540,6 +639,36 @@ class _Poser:
                 chain[f, -1] = d.site_xpos[self.tcp]
             p[f], quat[f] = d.xpos[self.body], d.xquat[self.body]
         return chain, p, quat
+
+
+def _mujoco_version() -> str:
+    import mujoco
+
+    return mujoco.__version__
+
+
+def _geom_archetypes(g: _Geom) -> list:
+    """A geom as rerun draws it: a static transform to its frame, then its shape
+    (transparent with edges, so the surface under it stays visible; a mesh is solid)."""
+    import rerun as rr
+
+    pose = rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat))
+    size, color, fill = g.size, g.color, "TransparentFillMajorWireframe"
+    if g.kind == "box":
+        shape = rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode=fill)
+    elif g.kind == "sphere":
+        shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode=fill)
+    elif g.kind == "ellipsoid":
+        shape = rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode=fill)
+    elif g.kind == "cylinder":  # MuJoCo: radius, half-length along z
+        shape = rr.Cylinders3D(
+            lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode=fill
+        )
+    else:
+        shape = rr.Mesh3D(
+            vertex_positions=g.vertices, triangle_indices=g.triangles, albedo_factor=color
+        )
+    return [pose, shape]
 
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
@@ -576,3 +705,26 @@ half of blending every node of every frame (13 vs 31 ms for the main job's 0.4 M
 def _depth_colors(frac: np.ndarray) -> np.ndarray:
     """RGB uint8 of each depth fraction (0 undeformed, 1 deepest)."""
     return _DEPTH_LEVELS[(np.clip(frac, 0.0, 1.0) * 255).astype(np.uint8)]
+
+
+@contextlib.contextmanager
+def _writer():
+    """This module in a :class:`~tissuesim.outputs.WriterProcess` child: rerun imported
+    at once; ``open`` starts a recording in the file its caller reserved (written in
+    place), and every other call is that recorder's; the recordings close (their
+    blueprint sent if due) when the caller's input ends."""
+    import rerun  # noqa: F401  (imported while the caller runs)
+
+    with contextlib.ExitStack() as stack:
+        logs: list[Recorder] = []
+
+        def call(name: str, *args, **kwargs) -> None:
+            if name == "open":
+                path, title, metadata, mujoco_version = args
+                log = Recorder(Target("save", Path(path)), title, metadata)
+                log._in_place, log._mujoco = True, mujoco_version
+                logs.append(stack.enter_context(log))
+            else:
+                getattr(logs[-1], name)(*args, **kwargs)
+
+        yield call

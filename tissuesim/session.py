@@ -50,6 +50,8 @@ class Recording:
         wall_time_s, steps: cost of the run; step_seconds: wall time of every step [s].
         timestep: the physics step [s].
         scene: the composed scene (arm kinematics, placement, grid) for viewers.
+        model: the compiled MuJoCo model the run stepped (viewers pose the arm and the
+            indenter with it; None: they compile the scene's).
         notes: what the tissue met that the user should know (warnings).
     """
 
@@ -64,6 +66,7 @@ class Recording:
     timestep: float = 0.0
     scene: object = None
     notes: list[str] = field(default_factory=list)
+    model: object = None
 
     def __post_init__(self) -> None:
         self._index = {c.name: i for i, c in enumerate(self.columns)}
@@ -94,6 +97,7 @@ class Recording:
             self.frames_t[:s],
             self.frames[:s],
             scene=self.scene,
+            model=self.model,
         )
 
     @property
@@ -189,7 +193,9 @@ class Session:
         frames_t = np.empty(n_frames)
         step_seconds = np.empty(max(t.size - 1, 0))
         self.driver = driver
-        rec = Recording(t[first:], values, columns, frames_t[:0], frames[:0], scene=self.scene)
+        rec = Recording(
+            t[first:], values, columns, frames_t[:0], frames[:0], scene=self.scene, model=model
+        )
 
         def record(k: int) -> None:
             self.k = k

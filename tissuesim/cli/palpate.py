@@ -18,7 +18,7 @@ from tissuesim.cli import output_options, protocol_options
 from tissuesim.errors import OptionError
 from tissuesim.indenters import KINDS, Indenter
 from tissuesim.jobs.tissue import DEFAULT_TISSUE
-from tissuesim.outputs import dumps_json, write_csv
+from tissuesim.outputs import dumps_json, write_csv, writer_process
 from tissuesim.tissue import CONTACT_MODES, DEFAULT_CONTACT
 from tissuesim.tissue.grid import COUPLINGS, TISSUE_POISSON
 from tissuesim.units import parse_quantity
@@ -208,39 +208,54 @@ def prepare(args) -> Prepared:
     return Prepared(built, outs, built.check(args.force), args.force)
 
 
-def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict:
+def execute(
+    prepared: Prepared, progress=None, warn=output_options.warn, processes: bool = False
+) -> dict:
     """Run a palpation from :func:`prepare` inside its output transaction and write its
     outputs (CSV, plot, recording); its summary (what ``--json`` prints). ``warn``
     takes each warning line (default: stderr); ``progress`` as
-    :meth:`tissuesim.session.Session.run`."""
+    :meth:`tissuesim.session.Session.run`. ``processes``: the plot and a saved recording
+    are written by a child process (:class:`~tissuesim.outputs.WriterProcess`) that
+    imports matplotlib and rerun while the simulation runs, and writes them while this
+    one writes the CSV (for one command; a process that runs many jobs imports them
+    once, and writes here)."""
+    from tissuesim import plotting
+
     built, outs = prepared.job, prepared.outputs
-    with outs.session() as tx:
+    written = {
+        "tissuesim.plotting": outs.plot is not None,
+        "tissuesim.rerun_log": outs.rerun.mode == "save",
+    }
+    modules = [m for m, used in written.items() if used]
+    with outs.session() as tx, writer_process(*modules, enabled=processes) as writer:
         for line in prepared.warnings:
             warn(line)
-        with rerun_log.Recorder(outs.rerun, "palpate", built.metadata(), tx) as log:
+        meta = built.metadata()
+        with rerun_log.Recorder(outs.rerun, "palpate", meta, tx, writer) as log:
             result = built.run(progress, output_options.streamer(log), force=prepared.force)
             rec = result.recording
             for line in result.warnings:
                 warn(f"warning: {line}")
+            csv = tx.reserve(outs.csv)
+            if outs.plot is not None:
+                g, ind = built.grid, built.indenter
+                plotting.draw(
+                    writer,
+                    plotting.plot_force_curves,
+                    tx.reserve(outs.plot),
+                    rec.t,
+                    rec["depth_m"],
+                    {
+                        "tissue reaction": rec["force_N"],
+                        "contact": rec["contact_force_N"],
+                        "arm F/T": rec["arm_force_N"],
+                    },
+                    title=f"{built.tissue.name}: {built.arm}, {ind.kind}, {g.nx}x{g.ny} nodes",
+                )
             log.palpation(rec)
             log.force_depth(rec)
             log.blueprint()
-        write_csv(tx.reserve(outs.csv), rec.table())
-        if outs.plot is not None:
-            from tissuesim.plotting import plot_force_curves
-
-            g, ind = built.grid, built.indenter
-            plot_force_curves(
-                tx.reserve(outs.plot),
-                rec.t,
-                rec["depth_m"],
-                {
-                    "tissue reaction": rec["force_N"],
-                    "contact": rec["contact_force_N"],
-                    "arm F/T": rec["arm_force_N"],
-                },
-                title=f"{built.tissue.name}: {built.arm}, {ind.kind}, {g.nx}x{g.ny} nodes",
-            )
+            write_csv(csv, rec.table())  # while the writer, if any, draws and records
     return result.summary(
         {
             "csv": str(outs.csv),
@@ -257,7 +272,7 @@ def run(args) -> int:
     from tissuesim import session
 
     prepared = prepare(args)
-    summary = execute(prepared, session.terminal_progress("palpate"))
+    summary = execute(prepared, session.terminal_progress("palpate"), processes=True)
     if args.json:
         print(dumps_json(summary))
     else:
