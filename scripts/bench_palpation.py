@@ -2,6 +2,13 @@
 line per strategy and phantom, the mean over seeds) and the issue's goals, as Markdown.
 
     python scripts/bench_palpation.py TABLE.parquet [TABLE.parquet ...]
+    python scripts/bench_palpation.py --rescore NEW.parquet TABLE.parquet ...
+
+``--rescore``: the runs' own presses (``out.press_log``) mapped and scored again with
+today's estimator (tissuesim.active.bench.score_presses), written to NEW.parquet: what a
+rerun gives for a strategy whose presses do not depend on the estimator (raster, random,
+gp-uncertainty, gp-ei), without the physics; with ``--half-maximum``, with the map's
+half-maximum outlines instead of the fitted ones (the estimator before 2026-12-21).
 """
 
 import argparse
@@ -30,11 +37,37 @@ def mean(values):
     return sum(v) / len(v) if v else None
 
 
+def rescore(rows: list[dict], out: str, fit: bool = True) -> list[dict]:
+    """``rows`` with their scores from their own presses and today's estimator (``fit``
+    False: its half-maximum outlines)."""
+    import json
+    from pathlib import Path
+
+    from tissuesim.active.bench import score_presses
+    from tissuesim.active.phantoms import phantoms
+    from tissuesim.active.press import Press
+    from tissuesim.sweep import table
+
+    by_name = {p.name: p for p in phantoms()}
+    new = []
+    for r in rows:
+        log = r["out.press_log"]
+        presses = [Press(*p) for p in (json.loads(log) if isinstance(log, str) else log)]
+        scores = score_presses(presses, by_name[r["in.phantom"]], int(r["seed"]), fit=fit)
+        new.append({**r, **{f"out.{k}": v for k, v in scores.items()}, "out.press_log": log})
+    table.write(Path(out), new, {"command": "rescore", "fit": fit, "rows": len(new)})
+    return new
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("tables", nargs="+")
+    ap.add_argument("--rescore", metavar="NEW.parquet", help="score the presses again")
+    ap.add_argument("--half-maximum", action="store_true", help="rescore without the fit")
     args = ap.parse_args()
     rows = [r for t in args.tables for r in pq.read_table(t).to_pylist()]
+    if args.rescore:
+        rows = rescore(rows, args.rescore, fit=not args.half_maximum)
     groups = defaultdict(list)
     for r in rows:
         groups[(r["in.strategy"], r["in.phantom"])].append(r)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tissuesim.active import Presser, PressSetup, estimate, make_strategy, phantoms, run_one
+from tissuesim.active.bench import score_presses
 from tissuesim.active.estimate import EVAL_SPACING, eval_grid
 from tissuesim.active.phantoms import folder
 from tissuesim.active.press import Press
@@ -217,6 +218,7 @@ def test_a_fast_press_on_the_disc_is_stiffer_than_beside_it():
 
 
 def test_a_benchmark_run_reports_every_metric():
+    """...and its press log scores again to the same values without the physics."""
     row = run_one("gp-levelset", BY_NAME["single-d4-r8.2"], 0, SMALL, budget=10)
     assert row["presses"] == 10 and row["travel_m"] > 0 and row["simulated_time_s"] > 10 * 0.17
     for key in (
@@ -231,6 +233,10 @@ def test_a_benchmark_run_reports_every_metric():
     ):
         assert key in row
     assert row["found"] and row["localisation_error_m"] < 1.5e-3
+    again = score_presses(
+        [Press(*p) for p in row["press_log"]], BY_NAME["single-d4-r8.2"], 0, SMALL
+    )
+    assert again == {k: row[k] for k in again}
 
 
 # ------------------------------------------------------------------ command

@@ -3,7 +3,8 @@
 One run: a :class:`~tissuesim.active.press.Presser` on the phantom's map (sensor noise
 from the run's generator), the strategy asked for presses until it stops (or its
 budget), the map estimated from all of them (:func:`tissuesim.active.estimate.estimate`,
-the same estimator for every strategy) and scored (:mod:`tissuesim.active.score`).
+the same estimator for every strategy, its outlines fitted through the press's
+footprint on the phantom's healthy tissue) and scored (:mod:`tissuesim.active.score`).
 Simulated time: every press's own duration plus the travel between presses (from the
 patch centre, minimum-jerk at the kinematic indenter's speed).
 """
@@ -14,6 +15,7 @@ import time
 import numpy as np
 
 from tissuesim.active.estimate import estimate
+from tissuesim.active.footprint import Footprint
 from tissuesim.active.phantoms import Phantom
 from tissuesim.active.press import Presser, PressSetup, travel_time
 from tissuesim.active.score import score
@@ -31,10 +33,10 @@ def run_one(
 ) -> dict:
     """One run's outputs (SI, JSON-ready; :mod:`tissuesim.active.score` for the scores)."""
     setup = setup or PressSetup()
-    rng = np.random.default_rng([seed, phantom.seed])
-    press_rng, strategy_rng, map_rng = rng.spawn(3)
+    press_rng, strategy_rng, _ = run_generators(phantom, seed)
     presser = Presser(phantom.map, setup, press_rng)
-    strat = make_strategy(strategy, setup.half_width, strategy_rng, budget)
+    fp = Footprint.of(phantom.map.base, setup)  # the healthy tissue's law, known
+    strat = make_strategy(strategy, setup.half_width, strategy_rng, budget, fp)
     presses, travel, sim_time, at = [], 0.0, 0.0, (0.0, 0.0)
     while (point := strat.next_press(presses)) is not None:
         check_stop()
@@ -44,9 +46,29 @@ def run_one(
         at = point
         presses.append(p)
     out = {"presses": len(presses), "simulated_time_s": sim_time, "travel_m": travel}
-    if len(presses) >= 2:
-        out.update(score(estimate(presses, setup.half_width, map_rng), phantom))
+    # the observations themselves: the map can be scored again without the physics
+    out["press_log"] = [[p.x, p.y, p.stiffness, p.stiffness_se, p.duration] for p in presses]
+    out.update(score_presses(presses, phantom, seed, setup))
     return out
+
+
+def run_generators(phantom: Phantom, seed: int) -> list:
+    """A run's three generators: the presses' sensor noise, the strategy's, the map's."""
+    return np.random.default_rng([seed, phantom.seed]).spawn(3)
+
+
+def score_presses(
+    presses, phantom: Phantom, seed: int, setup: PressSetup | None = None, fit: bool = True
+) -> dict:
+    """The scores of the map of ``presses`` (of run ``seed`` on ``phantom``); the same as
+    the run's own when ``presses`` are its ``press_log``: the map's generator is its own.
+    ``fit`` False: the map's half-maximum outlines instead of the fitted ones."""
+    setup = setup or PressSetup()
+    if len(presses) < 2:
+        return {}
+    fp = Footprint.of(phantom.map.base, setup) if fit else None
+    map_rng = run_generators(phantom, seed)[2]
+    return score(estimate(presses, setup.half_width, map_rng, footprint=fp), phantom)
 
 
 def run_bench(

@@ -17,7 +17,11 @@ not an inclusion) plus a Gaussian-process excess:
 - a detection ("found") needs the peak's lower bound ``mu - 2 sd`` above
   ``ln(1 + MIN_CONTRAST)``; with none, the map shows no inclusion;
 - the boundary uncertainty: the area where the classification is ambiguous,
-  ``|mu - h| < BETA sd`` [m^2] (the stopping rule's quantity).
+  ``|mu - h| < BETA sd`` [m^2] (the stopping rule's quantity);
+- with the press's footprint, the inclusions found are then fitted through the forward
+  model of a press (:mod:`tissuesim.active.fit`) and their outlines are the fitted
+  shapes: the half maximum of a map blurred by a 3 mm contact disc sits inside a 6-10 mm
+  inclusion and outside a 2 mm one (:meth:`tissuesim.active.footprint.Footprint.edge_fraction`).
 """
 
 import math
@@ -92,6 +96,12 @@ RIPPLE = 0.005
 discrete grid (tissuesim.detection.SIGMA_FLOOR, 0.5 %)."""
 
 
+def noise_variance(presses) -> np.ndarray:
+    """Each press's noise variance of ``ln S``: its own standard error and :data:`RIPPLE`."""
+    S = np.array([p.stiffness for p in presses])
+    return (np.array([p.stiffness_se for p in presses]) / S) ** 2 + RIPPLE**2
+
+
 def fit_map(presses, rng: np.random.Generator, start: GPMap | None = None) -> GPMap:
     """The map of ``presses`` (at least 2): hyperparameters by maximum likelihood, from two
     restarts drawn from ``rng``, or (``start``) from a previous map's without restarts (a
@@ -110,9 +120,9 @@ def fit_map(presses, rng: np.random.Generator, start: GPMap | None = None) -> GP
     y = np.log(S)
     plane = background(xy, y)
     r = y - (plane[0] + xy @ plane[1:])
-    # the noise is known, not fitted: each press's own standard error (of ln S) and the
-    # ripple; fitted, sparse presses on a small inclusion are explained away as noise
-    var = (np.array([p.stiffness_se for p in presses]) / S) ** 2 + RIPPLE**2
+    # the noise is known, not fitted: fitted, sparse presses on a small inclusion are
+    # explained away as noise
+    var = noise_variance(presses)
     b = KERNEL_BOUNDS
     kernel = ConstantKernel(0.1, b["amplitude"]) * RBF(1.5, b["length_mm"])
     if start is not None:
@@ -148,6 +158,8 @@ class MapEstimate:
             (``mask``).
         boundary_uncertainty: the ambiguous area [m^2].
         peak_contrast: ``exp(max mu) - 1``.
+        fitted: the outlines fitted through the press's footprint
+            (:class:`tissuesim.active.fit.Fit`), or None (no footprint, nothing found).
     """
 
     xy: np.ndarray
@@ -160,12 +172,21 @@ class MapEstimate:
     components: list
     boundary_uncertainty: float
     peak_contrast: float
+    fitted: object = None
 
 
 def estimate(
-    presses, half_width: float, rng: np.random.Generator, gp_map: GPMap | None = None
+    presses,
+    half_width: float,
+    rng: np.random.Generator,
+    gp_map: GPMap | None = None,
+    footprint=None,
+    radius_starts: tuple | None = None,
 ) -> MapEstimate:
-    """The map of ``presses`` on the scan area +-``half_width`` [m] (module doc)."""
+    """The map of ``presses`` on the scan area +-``half_width`` [m] (module doc); with the
+    press's ``footprint`` (:class:`tissuesim.active.footprint.Footprint`), the outlines of
+    the inclusions it detects are fitted through it (:mod:`tissuesim.active.fit`;
+    ``radius_starts``: its starts, default :data:`~tissuesim.active.fit.RADIUS_STARTS`)."""
     gp_map = gp_map or fit_map(presses, rng)
     xy, shape = eval_grid(half_width)
     mu, sd = gp_map.predict(xy)
@@ -193,6 +214,11 @@ def estimate(
                     "mask": part,
                 }
             )
+    fitted = None
+    if components and footprint is not None:
+        fitted, mask, components = fitted_outlines(
+            presses, footprint, gp_map, xy, mu, components, radius_starts
+        )
     return MapEstimate(
         xy,
         shape,
@@ -204,4 +230,32 @@ def estimate(
         components,
         float(ambiguous.sum() * cell),
         float(math.expm1(mu[peak])),
+        fitted,
     )
+
+
+def fitted_outlines(presses, footprint, gp_map: GPMap, xy, mu, components, radius_starts=None):
+    """The fit, mask and components of the inclusions fitted to ``presses``
+    (:func:`tissuesim.active.fit.fit`), started from the map's ``components``."""
+    from tissuesim.active.fit import fit
+
+    starts = [
+        (c["centre_m"], math.sqrt(c["area_m2"] / math.pi), float(np.expm1(mu[c["mask"]].max())))
+        for c in components
+    ]
+    kw = {} if radius_starts is None else {"radius_starts": radius_starts}
+    f = fit(presses, footprint, starts, gp_map.plane, np.sqrt(noise_variance(presses)), **kw)
+    mask = np.zeros(xy.shape[0], dtype=bool)
+    out = []
+    for s in f.shapes:
+        part = s.weight(xy, None) >= 0.5
+        mask |= part
+        out.append(
+            {
+                "centre_m": np.asarray(s.center),
+                "area_m2": math.pi * s.semi_axes[0] * s.semi_axes[1],
+                "mask": part,
+                "contrast": s.stiffness_scale - 1.0,
+            }
+        )
+    return f, mask, out

@@ -18,7 +18,8 @@ def add_parser(sub) -> None:
         "the shipped phantoms (Parquet table)",
         description="Run every strategy on every phantom of a set with seeds 0..N-1: fast "
         "presses (a 3 mm sphere 3 mm deep, the kinematic indenter, the thesis's force "
-        "sensor) until the strategy stops, a Gaussian-process map of the presses, scored "
+        "sensor) until the strategy stops, a Gaussian-process map of the presses and the "
+        "outlines of the inclusions it finds fitted through the press's forward model, scored "
         "against the phantom's truth: presses, simulated time, travel, localisation and "
         "area error, IoU, symmetric difference, sensitivity, specificity, false inclusions. "
         "One row per run in FILE.parquet (the sweep table's layout).",

@@ -26,15 +26,18 @@ STRATEGIES = {
     "gp-levelset-stop": partial(GPLevelSet, stop_area=STOP_AREA),
     "gp-ei": GPExpectedImprovement,
 }
-"""Name -> constructor ``(half_width, rng, budget=...)``."""
+"""Name -> constructor ``(half_width, rng, budget=..., footprint=...)``."""
 
 
-def make_strategy(name: str, half_width: float, rng, budget: int | None = None) -> Strategy:
-    """The strategy ``name`` (:data:`STRATEGIES`); ``budget`` None: its own default."""
+def make_strategy(
+    name: str, half_width: float, rng, budget: int | None = None, footprint=None
+) -> Strategy:
+    """The strategy ``name`` (:data:`STRATEGIES`); ``budget`` None: its own default;
+    ``footprint``: the press's forward model (:class:`tissuesim.active.footprint.Footprint`)."""
     if name not in STRATEGIES:
         raise OptionError(f"unknown strategy {name!r} (known: {', '.join(STRATEGIES)})")
     kw = {} if budget is None else {"budget": budget}
-    return STRATEGIES[name](half_width, rng, **kw)
+    return STRATEGIES[name](half_width, rng, footprint=footprint, **kw)
 
 
 __all__ = [

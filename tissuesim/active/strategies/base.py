@@ -20,14 +20,19 @@ class Strategy(ABC):
         half_width: presses within +-half_width of the patch centre [m].
         rng: the strategy's own random generator (seeded by the caller).
         budget: most presses it asks for.
+        footprint: the press's forward model
+            (:class:`tissuesim.active.footprint.Footprint`), or None.
     """
 
     name: ClassVar[str]
 
-    def __init__(self, half_width: float, rng: np.random.Generator, budget: int = 30):
+    def __init__(
+        self, half_width: float, rng: np.random.Generator, budget: int = 30, footprint=None
+    ):
         if budget < 1:
             raise ProtocolError(f"a strategy needs a budget of at least 1 press, got {budget}")
         self.half_width, self.rng, self.budget = float(half_width), rng, int(budget)
+        self.footprint = footprint  # the press's forward model, for strategies that use it
 
     @abstractmethod
     def next_press(self, presses: Sequence[Press]) -> Point | None:
@@ -50,10 +55,19 @@ class GPStrategy(Strategy):
     grid) that maximises :meth:`acquisition`; optionally stops once the map's boundary
     uncertainty (:mod:`tissuesim.active.estimate`) is below ``stop_area`` [m^2]."""
 
+    needs_level: ClassVar[bool] = False
+    """Whether :meth:`acquisition` uses the boundary's level ``self.h``."""
+
     def __init__(
-        self, half_width, rng, budget: int = 30, n_init: int = 3, stop_area: float | None = None
+        self,
+        half_width,
+        rng,
+        budget: int = 30,
+        n_init: int = 3,
+        stop_area: float | None = None,
+        footprint=None,
     ):
-        super().__init__(half_width, rng, budget)
+        super().__init__(half_width, rng, budget, footprint)
         self.initial = design(half_width, n_init)[:budget]
         self.stop_area = stop_area
         self.candidates, _ = eval_grid(half_width)
@@ -66,15 +80,35 @@ class GPStrategy(Strategy):
             return self.initial[len(presses)]
         self.last_map = fit_map(presses, self.rng, self.last_map)
         mu, sd = self.last_map.predict(self.candidates)
+        if self.needs_level or self.stop_area is not None:
+            self.h = self.level(presses, mu)
         if self.stop_area is not None and self.should_stop(mu, sd):
             return None
         j = int(np.argmax(self.acquisition(mu, sd)))
         return float(self.candidates[j, 0]), float(self.candidates[j, 1])
 
-    def should_stop(self, mu: np.ndarray, sd: np.ndarray) -> bool:
-        from tissuesim.active.estimate import BETA, EVAL_SPACING, level
+    def level(self, presses, mu: np.ndarray) -> float:
+        """The map's level ``h`` of the boundary (of the ``ln S`` excess ``mu`` on the
+        candidates): the map's own (:func:`tissuesim.active.estimate.level`, half the
+        peak), or with a footprint, once the map shows an inclusion, the level the
+        outline fitted through it sits at (:func:`tissuesim.active.fit.boundary_level`)."""
+        from tissuesim.active.estimate import estimate, level
+        from tissuesim.active.fit import boundary_level
 
-        ambiguous = np.abs(mu - level(mu)) < BETA * sd
+        if self.footprint is not None:
+            # one start of the fit a press (the benchmark's map tries three)
+            est = estimate(
+                presses, self.half_width, self.rng, self.last_map, self.footprint, (1.0,)
+            )
+            if est.fitted is not None:
+                h = boundary_level(est.fitted, self.footprint, self.last_map.plane)
+                return max(h, level(np.zeros(1)))  # at least the least contrast
+        return level(mu)
+
+    def should_stop(self, mu: np.ndarray, sd: np.ndarray) -> bool:
+        from tissuesim.active.estimate import BETA, EVAL_SPACING
+
+        ambiguous = np.abs(mu - self.h) < BETA * sd
         return float(ambiguous.sum() * EVAL_SPACING**2) < self.stop_area
 
     @abstractmethod

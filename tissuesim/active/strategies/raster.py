@@ -12,14 +12,20 @@ class Raster(Strategy):
     name = "raster"
 
     def __init__(
-        self, half_width, rng, budget: int | None = None, cols: int = 9, spacing: float = 1.5e-3
+        self,
+        half_width,
+        rng,
+        budget: int | None = None,
+        footprint=None,
+        cols: int = 9,
+        spacing: float = 1.5e-3,
     ):
         v = (np.arange(cols) - (cols - 1) / 2) * spacing
         pts = []
         for j, y in enumerate(v):
             row = [(float(x), float(y)) for x in v]
             pts += row if j % 2 == 0 else row[::-1]
-        super().__init__(half_width, rng, len(pts) if budget is None else budget)
+        super().__init__(half_width, rng, len(pts) if budget is None else budget, footprint)
         self.points = pts[: self.budget]
 
     def next_press(self, presses):
