@@ -339,6 +339,52 @@ def _drive(hold, monkeypatch, lateral, seconds, x0=0.1e-3, angle=None):
     return np.array(forces), session.tissue
 
 
+def _pressed_deeper_in_one_step(coupling, size, at, delta):
+    """A flat punch of side ``size`` [m] at ``at`` [m] from the patch centre pressed 0.5 mm
+    into linear tissue and held, its last step ``delta`` [m] deeper: per step, the contact
+    force [N], the contact stiffness ``K[0, 0]`` [N/m] and how many cells it covers in
+    part."""
+    h, d = 1e-3, 0.5e-3
+    grid = GridSpec(32, 32, 0.02 / 32, coupling=coupling)
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("flat", size), grid=grid)
+    t = np.arange(-0.1, 0.15 + h / 2, h)
+    p = np.zeros((t.size, 3))
+    p[:, 0], p[:, 1] = at
+    p[:, 2] = -np.interp(t, [-0.1, 0.0, 0.1], [-0.5e-3, 0.0, d])
+    p[-1, 2] -= delta
+    session = Session(spec, LINEAR)
+    rows = []
+
+    class Watch(Sensor):
+        columns = ()
+
+        def read(self, session, out):
+            tissue = session.tissue
+            part = ((tissue._cover > 0.0) & (tissue._cover < 1.0)).sum()
+            rows.append((tissue.contact_force, tissue._K[0, 0], part))
+
+    session.run(KinematicDriver(ContactPath(t, p)), sensors=[Watch()])
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("coupling", ["layer", "columns"])
+@pytest.mark.parametrize(("size", "at"), [(2.5e-3, (0.0, 0.0)), (2e-3, (0.1e-3, 0.17e-3))])
+def test_the_contact_stiffness_is_the_force_derivative_with_partly_covered_cells(
+    coupling, size, at
+):
+    """The stiffness the tissue gives the arm's implicit step (``K[0, 0]``, dFz/dz) is
+    the derivative of the contact force with respect to the punch's depth, with the
+    punch on whole cells and with cells covered in part, on the layer and on the
+    columns: one step pressed 10 nm deeper than a held punch changes the force by ``K``
+    times 10 nm on linear viscoelastic tissue (achieved 1e-11 relative in all four; as
+    it was, the partly covered footprint's was 32 % too low on the layer, the covered
+    fraction counted twice, and 56 % too high on the columns, not counted)."""
+    held, deeper = (_pressed_deeper_in_one_step(coupling, size, at, delta) for delta in (0, 1e-8))
+    assert (held[-1, 2] > 0) == (at != (0.0, 0.0))  # cells covered in part: off the grid
+    slope = (deeper[-1, 0] - held[-1, 0]) / 1e-8
+    assert held[-2, 1] == pytest.approx(slope, rel=1e-6)
+
+
 def test_the_held_covered_fractions_follow_the_exact_ones_under_a_sliding_punch(monkeypatch):
     """The layer keeps each covered fraction until it changes by 1/256 and does not look
     again while the indenter has moved by less than a quarter of that (an arm's jitter
@@ -358,6 +404,20 @@ def test_the_held_covered_fractions_follow_the_exact_ones_under_a_sliding_punch(
         assert np.abs(held - exact).max() < 0.003 * peak  # achieved 0.066 %, 0.080 %
         assert np.abs(np.diff(held[sliding])).max() < 0.003 * peak  # achieved 0.095 %, 0.11 %
         assert np.ptp(exact[sliding]) > 5e-4 * peak  # the force does change: 0.95 %, 0.11 %
+
+
+def test_the_layer_starts_each_step_from_the_last_one():
+    """A sphere pressed at 5 mm/s: each step's contact solve starts from the last step's
+    equivalent depths carried on at their rate, so that it costs about one
+    conjugate-gradient iteration a step (1073 iterations, 1.8 a step, from the last
+    depths without their rate, or from zero)."""
+    grid = GridSpec(16, 16, 0.02 / 16, coupling="layer")
+    spec = scene.SceneSpec(arm="mocap", indenter=Indenter("sphere", 5e-3), grid=grid)
+    session = Session(spec, LINEAR)
+    history = protocols.ramp_hold(2e-3, 5e-3, 0.1, 1e-3)
+    path = ContactPath.press(history, spec.patch_center, 5e-4, 1e-3)
+    session.run(KinematicDriver(path))
+    assert session.tissue.layer.iterations < 1.3 * len(path.t)  # achieved 617 in 601 steps
 
 
 def test_a_jittering_punch_costs_the_layer_no_coverage_and_no_solve(monkeypatch):

@@ -50,7 +50,7 @@ def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
             g = model.geom(name).id
             pos = centre + R @ np.array(OFFSET.get(name, (0.0, 0.0, 0.0)))
             found.append((shapes.shape_of(model, g), pos, R.ravel()))
-        args = shapes._pack(found)
+        args = shapes.pack(found)
         px, py = rng.uniform(-0.003, 0.003, 2)
         if not shapes._depth_at(*args, px, py) > 0:
             continue  # the interval runs through a pressed point

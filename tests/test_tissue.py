@@ -523,6 +523,41 @@ def test_kelvin_voigt_free_surface_creeps_back_by_backward_euler():
     assert x[101:] == pytest.approx(x[100] * ratio ** np.arange(1, 51), rel=1e-12)
 
 
+def test_the_layer_commit_steps_as_the_elements_do_or_changes_nothing():
+    """``kernel.layer_commit`` (the layer's step of its elements to their equivalent
+    depths): if no pressed element pulls, every element's state is the ordinary step's
+    (``Elements.step``, bit for bit; a pressed element at rest too, on its first touch),
+    but an element at rest left at depth 0 keeps its tangent; if pressed elements pull
+    (their force at ``x`` negative), it returns how many, marks them, and leaves every
+    array as it was, bit for bit (it steps the pressed ones first and puts them back)."""
+    net = LIVER.network().tile(6)
+    e, ref = Elements(net), Elements(net)
+    ramp = np.array([1.0, 1.0, 1.0, 1.0, 0.0, 0.0]) * 2e-3  # the last two stay at rest
+    for k, f in enumerate(np.linspace(0.0, 1.0, 50)):
+        e.step(f * ramp, 1e-3 if k else 0.0)
+        ref.step(f * ramp, 1e-3 if k else 0.0)
+    tangents_at_rest = e.tangent_stiffness()[4:].copy()
+    args = (1e-3, e.pe, e.pb, e.pid, e.gated, e.se, e.sb)
+    active = np.array([True, True, False, False, True, True])
+    pull, undo = np.zeros(6, dtype=np.bool_), np.empty((5 + 3 * net.nb, 6))
+    # node 1 pressed but lifted above the surface (its springs in tension): it pulls;
+    # node 4 is touched for the first time, node 5 is pressed at the surface
+    x = np.array([2.1e-3, -0.2e-3, 1.9e-3, 2.0e-3, 0.5e-3, 0.0])
+    se, sb = e.se.copy(), e.sb.copy()
+    assert kernel.layer_commit(x, *args, active, pull, undo) == 1
+    assert pull.tolist() == [False, True, False, False, False, False]
+    assert np.array_equal(e.se, se) and np.array_equal(e.sb, sb)
+    x[1] = 2.05e-3  # now no pressed node pulls: the ordinary step
+    assert kernel.layer_commit(x, *args, active, pull, undo) == 0 and not pull.any()
+    ref.step(x, 1e-3)
+    assert np.array_equal(e.x0, ref.x0) and np.array_equal(e.force, ref.force)
+    assert np.array_equal(e.d, ref.d) and np.array_equal(e.branch_forces, ref.branch_forces)
+    assert np.array_equal(e.rate, ref.rate)
+    got, want = e.tangent_stiffness(), ref.tangent_stiffness()
+    assert np.array_equal(got[:5], want[:5]) and got[5] == tangents_at_rest[1]
+    assert got[4] != tangents_at_rest[0]  # (stepped: its tangent is its own now)
+
+
 @pytest.mark.parametrize(
     ("kappa0", "s", "fast"),
     [

@@ -460,25 +460,49 @@ def free_depths(h, pe, pb, pid, gated, se, sb, which, out):
 
 
 @njit(cache=True)
-def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull):
+def layer_commit(x, h, pe, pb, pid, gated, se, sb, active, pull, undo):
     """Step every element to its equivalent depth ``x`` [m] over ``h`` [s], unless an
     element of ``active`` (pressed by the indenter) would pull there: then ``pull``
-    marks those, nothing is written, and their number is returned (the contact set is
+    marks those, nothing is changed, and their number is returned (the contact set is
     wrong). An element at rest that stays at depth 0 is skipped (it stays at rest).
-    Returns 0 when committed, -1 if a force is not finite."""
+    Returns 0 when committed, -1 if a force is not finite.
+
+    The pressed elements are stepped first, each state kept in ``undo`` ``(5 + 3 nb,
+    n)`` and put back if one pulls: a pull is rare (a contact set being found), and
+    a trial evaluation of every pressed element beside its step cost as much again."""
     inv_h = 1.0 / h if h > 0.0 else 0.0
+    nb = sb.shape[1]
     count = 0
-    for i in range(x.shape[0]):
-        p = False
-        if active[i]:
-            f, _ = node(i, pid[i], x[i], h, inv_h, pe, pb, gated, se, sb, False)
-            p = f < 0.0
-        pull[i] = p
-        count += p
-    if count:
-        return count
     total = 0.0
     for i in range(x.shape[0]):
+        if not active[i]:
+            pull[i] = False
+            continue
+        for r in range(5):
+            undo[r, i] = se[r, i]
+        for r in range(3):
+            for j in range(nb):
+                undo[5 + r * nb + j, i] = sb[r, j, i]
+        pull[i] = False
+        if x[i] == 0.0 and _at_rest(i, se, sb):  # as below
+            se[2, i] = se[3, i] = 0.0
+            continue
+        f, _ = node(i, pid[i], x[i], h, inv_h, pe, pb, gated, se, sb, True)
+        pull[i] = f < 0.0
+        count += f < 0.0
+        total += f
+    if count:
+        for i in range(x.shape[0]):
+            if active[i]:
+                for r in range(5):
+                    se[r, i] = undo[r, i]
+                for r in range(3):
+                    for j in range(nb):
+                        sb[r, j, i] = undo[5 + r * nb + j, i]
+        return count
+    for i in range(x.shape[0]):
+        if active[i]:
+            continue
         if x[i] == 0.0 and _at_rest(i, se, sb):  # its tangent is left as it was: no
             se[2, i] = se[3, i] = 0.0  # pressed node is at rest
             continue

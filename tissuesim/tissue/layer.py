@@ -282,8 +282,13 @@ class Layer:
         # the rigid motions over the grid (1, x, y), x and y in cells: a scaled basis
         self._basis = np.column_stack([np.ones(self.n), gx.ravel(), gy.ravel()])
         n = self.n
-        self._z: np.ndarray | None = None  # the latest unit response
+        # z ~ G_AA^-1 1_A (0 off the set): the equivalent depths [-] per unit depth of a
+        # flat indenter over the contact set (the contact's stiffness on the arm is
+        # dF/dd = sum k_i z_i), exact once the set has held for a step (the rigid
+        # motions' response); while it changes, the last one known (0 before any)
+        self.response = np.zeros(nx * ny)
         self._target, self._reach = np.zeros(n), np.zeros(n, dtype=np.bool_)
+        self._free = np.zeros(n, dtype=np.bool_)
         self._press = np.zeros(n, dtype=np.bool_)
         # the last step: target, lower bounds, pressed set, surface, equivalent depths
         self._last_target, self._last_lower = np.zeros(n), np.zeros(n)
@@ -315,11 +320,14 @@ class Layer:
 
     def apply(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``G x``: surface depths [m] from equivalent depths ``x`` [m], ``(n,)``."""
+        out = np.empty(self.n) if out is None else out
+        if not x.any():  # a surface at rest (before the indenter touches): no transform
+            out[:] = 0.0
+            return out
         g = self._G.grid
         g[:] = 0.0
         g[: self.ny, : self.nx] = x.reshape(self.ny, self.nx)
         self._G()
-        out = np.empty(self.n) if out is None else out
         out.reshape(self.ny, self.nx)[:] = g[: self.ny, : self.nx]
         return out
 
@@ -390,11 +398,10 @@ class Layer:
             SimulationError: the contact set or a linear solve did not settle.
         """
         active = active.copy()
-        target = self._target
-        scale = _prepare(s, target, self._reach, active)
-        free = ~active
+        target, free = self._target, self._free
+        scale = _prepare(s, target, self._reach, active, free)
         free_depth(free)
-        x[free] = lower[free]
+        np.copyto(x, lower, where=free)
         tol = 10 * CG_TOLERANCE * max(scale, 1e-300)
         u = self._predict(target, x, active, lower, tol)
         for _ in range(ACTIVE_SET_ITERATIONS):
@@ -416,13 +423,9 @@ class Layer:
 
     # ---------------------------------------------- the rigid-motion prediction
     def _remember(self, target, lower, active, u, x) -> None:
-        steady = self._has_last and _same(active, self._last_active)
+        last = (self._last_target, self._last_lower, self._last_active, self._last_u, self._last_x)
+        steady = _keep(target, lower, active, u, x, *last) and self._has_last
         self._steady_steps = self._steady_steps + 1 if steady else 0
-        np.copyto(self._last_target, target)
-        np.copyto(self._last_lower, lower)
-        np.copyto(self._last_active, active)
-        np.copyto(self._last_u, u)
-        np.copyto(self._last_x, x)
         self._has_last = True
 
     def _predict(self, target, x, active, lower, tol) -> np.ndarray | None:
@@ -466,33 +469,37 @@ class Layer:
                 Z[:, j] = z
         entry = (gram_inv, Z, U)
         self._rigid_cache = (active.copy(), entry)
-        self._z = Z[:, 0].copy()
+        self.response[:] = Z[:, 0]
         return entry
-
-    def unit_response(self, active: np.ndarray) -> np.ndarray:
-        """``z ~ G_AA^-1 1_A`` (0 off ``active``): the equivalent depths [-] per unit
-        depth of a flat indenter over the contact set (the contact's stiffness on the arm:
-        ``dF/dd = sum k_i z_i``). Exact once the set has held for a step (the rigid
-        motions' response); while it changes, the last one known, on this set."""
-        if self._z is None:
-            return np.zeros(self.n)
-        return np.where(active, self._z, 0.0)
 
 
 # ------------------------------------------------------- compiled bookkeeping
 # (nothing here calls compiled code of another module, so numba's cache stays sound)
 @njit(cache=True)
-def _prepare(s, target, reach, active):
-    """``target`` = ``s`` where finite (0 else), ``reach`` = finite, ``active &= reach``;
-    returns the largest ``|target|`` [m]."""
+def _prepare(s, target, reach, active, free):
+    """``target`` = ``s`` where finite (0 else), ``reach`` = finite, ``active &= reach``,
+    ``free`` = not ``active``; returns the largest ``|target|`` [m]."""
     scale = 0.0
     for i in range(s.shape[0]):
         ok = math.isfinite(s[i])
         reach[i] = ok
         target[i] = s[i] if ok else 0.0
         active[i] = active[i] and ok
+        free[i] = not active[i]
         scale = max(scale, abs(target[i]))
     return scale
+
+
+@njit(cache=True)
+def _keep(target, lower, active, u, x, last_target, last_lower, last_active, last_u, last_x):
+    """Copy this step's arrays into the last step's; returns whether ``active`` is the
+    last step's set."""
+    same = True
+    for i in range(target.shape[0]):
+        same = same and active[i] == last_active[i]
+        last_target[i], last_lower[i], last_active[i] = target[i], lower[i], active[i]
+        last_u[i], last_x[i] = u[i], x[i]
+    return same
 
 
 @njit(cache=True)

@@ -45,7 +45,13 @@ from tissuesim.rheology.elements import overflow_message
 from tissuesim.tissue.base import Tissue
 from tissuesim.tissue.grid import GridSpec
 from tissuesim.tissue.membrane import Membrane
-from tissuesim.tissue.shapes import lowest_points, outline_coverage, outline_depths, shape_of
+from tissuesim.tissue.shapes import (
+    Geoms,
+    lowest_points,
+    outline_coverage,
+    outline_depths,
+    shape_of,
+)
 
 STEM_REACH = 1e-3
 """[m] height above the undeformed surface below which the indenter's other geoms (its stem)
@@ -181,14 +187,15 @@ class QuasiStaticTissue(Tissue):
             self._xeq = np.zeros(n)  # the elements' equivalent depths [m]
             self._yeq = np.zeros(n)  # the operator's (f x), being solved for [m]
             self._u = np.zeros(n)  # surface depths [m]
-            self._k = np.zeros(n)  # each node's share of the contact stiffness [N/m]
             self._pull = np.zeros(n, dtype=np.bool_)
+            self._undo = np.empty((5 + 3 * e.network.nb, n))  # layer_commit's
             edge = np.zeros((grid.ny, grid.nx), dtype=bool)
             edge[[0, -1], :] = edge[:, [0, -1]] = True
             self._edge = edge.ravel()
             self.edge_contact = False  # the indenter pressed a node on the patch edge
         self.max_strain = 0.0  # the layer's largest equivalent strain this step [-]
         self.pressing = np.zeros(n)  # force the indenter presses each node with [N]
+        self._k = np.zeros(n)  # each node's share of the contact stiffness [N/m]
         self._cover = np.ones(n)  # fraction of each cell the indenter presses (columns)
         self._cells = np.zeros(n, dtype=np.int64)  # the cells its outline crosses
         self._n_cells = 0
@@ -204,6 +211,7 @@ class QuasiStaticTissue(Tissue):
         offsets = np.linalg.norm(model.geom_pos[geoms] - model.geom_pos[self.face], axis=1)
         self._lever = float(np.max(offsets + model.geom_rbound[geoms]))
         self._near = []
+        self._geoms: dict[tuple, Geoms] = {}  # the face with each set of near geoms, packed
 
     def _implicit_setup(self, model: mujoco.MjModel):
         """Wrap indices and dof columns of the implicit-coupling tendons, or None (mocap)."""
@@ -274,8 +282,11 @@ class QuasiStaticTissue(Tissue):
             self._n_cells = 0
             return 0
         near = tuple(g for g, _ in self._near)
-        shapes = [(self.shape, d.geom_xpos[self.face], d.geom_xmat[self.face])]
-        shapes += [(shape, d.geom_xpos[g], d.geom_xmat[g]) for g, shape in self._near]
+        geoms = self._geoms.get(near)
+        if geoms is None:
+            shapes = (self.shape, *(shape for _, shape in self._near))
+            geoms = self._geoms[near] = Geoms(shapes, (self.face, *near))
+        geoms = geoms.at(d)
         fraction, depth = self._fraction[:count], self._depth[:count]
         if (
             hold > 0.0  # (the columns find their coverage every step)
@@ -283,7 +294,7 @@ class QuasiStaticTissue(Tissue):
             and near == self._near_held
             and self._moved(d) < 0.25 * hold * self.grid.cell
             and outline_depths(
-                shapes,
+                geoms,
                 self.surface,
                 cells,
                 self._points[:, :count],
@@ -308,7 +319,7 @@ class QuasiStaticTissue(Tissue):
             self._held[last] = 1.0  # a cell off the outline is whole (or not reached)
             np.isfinite(self.surface[cells], out=self._over[:count])
             outline_coverage(
-                shapes,
+                geoms,
                 self._x,
                 self._y,
                 cells,
@@ -351,8 +362,9 @@ class QuasiStaticTissue(Tissue):
             if code == 2:
                 raise SimulationError(f"a free surface node did not converge at t = {d.time:.6f} s")
             pressing = e.force
-            if outline:  # the outline's cells press with the part the indenter covers
-                pressing = e.force * self._cover
+            if outline:  # the outline's cells press with the part the indenter covers,
+                pressing = e.force * self._cover  # and stiffen the contact by that part
+                tangent = np.multiply(tangent, self._cover, out=self._k)
                 self._totals[0] = pressing.sum()
         else:
 
@@ -406,30 +418,37 @@ class QuasiStaticTissue(Tissue):
         def commit(y, active):
             # an uncovered outline cell is free, at its free depth
             _equivalent(y, f, self._lower, self._xeq)
-            code = kernel.layer_commit(self._xeq, *args, active, self._pull)
+            code = kernel.layer_commit(self._xeq, *args, active, self._pull, self._undo)
             if code < 0:
                 raise ModelValidityError(overflow_message(self._xeq))
             return self._pull if code else None
 
         y = self._yeq
-        np.multiply(e.rate, h, out=y)  # warm start: the last step's rate carried on
-        y += e.x0
-        y *= f
+        _warm_start(e.rate, e.x0, f, h, y)  # the last step's rate carried on
         u, active = self.layer.contact(
             self.surface, y, self.in_contact != 0, self._lower_y, free_depth, commit
         )
-        self._u[:] = u
-        self.in_contact[:] = active
-        pressing = np.where(active, e.force * f, 0.0)
-        self._totals[:] = pressing.sum(), u.max()  # free nodes carry no force
-        self.max_strain = float(e.x0.max()) / self.layer.height
-        self.edge_contact = self.edge_contact or bool(active[self._edge].any())
-        # dF/dd of a flat indenter: each pressed node's tangent times its response
-        # (an overflowing element's tangent is not finite: that step fails loudly as the
-        # force's check reports it, so its stiffness need not warn on the way)
-        with np.errstate(invalid="ignore", over="ignore"):
-            np.multiply(e.se[4] * f, self.layer.unit_response(active), out=self._k)
-        return pressing, self._k
+        # dF/dd of a flat indenter: each pressed node's tangent times its response (an
+        # overflowing element's tangent is not finite: the step fails loudly as the
+        # force's check reports it)
+        deepest, at_edge = _layer_outputs(
+            active,
+            e.force,
+            e.se[4],
+            f,
+            u,
+            e.x0,
+            self.layer.response,
+            self._edge,
+            self.pressing,
+            self._k,
+            self._u,
+            self.in_contact,
+        )
+        self._totals[:] = self.pressing.sum(), u.max()  # free nodes carry no force
+        self.max_strain = deepest / self.layer.height
+        self.edge_contact = self.edge_contact or at_edge
+        return self.pressing, self._k
 
     def notes(self) -> list[str]:
         notes = []
@@ -496,6 +515,33 @@ def _any_pressed(surface):
         if surface[i] > 0.0:
             return True
     return False
+
+
+@njit(cache=True)
+def _warm_start(rate, x0, f, h, y):
+    """``y = (x0 + rate h) f`` [m]: the layer's start, each node's last rate carried on."""
+    for i in range(y.shape[0]):
+        y[i] = (rate[i] * h + x0[i]) * f[i]
+
+
+@njit(cache=True)
+def _layer_outputs(active, force, tangent, f, u, x0, z, edge, pressing, k, u_out, in_contact):
+    """The layer's step in the tissue's arrays: ``pressing`` [N] (``f`` of the element
+    force of pressed nodes, 0 on free ones), ``k`` [N/m] (its derivative with respect to
+    a flat indenter's depth, ``f k_t dx/dd``: the element's depth is ``x = y / f`` and the
+    operator's ``y`` moves by the unit response ``z``, so ``k = k_t z``), ``u_out`` =
+    ``u`` [m], ``in_contact`` = ``active``. Returns the deepest equivalent depth [m] and
+    whether a pressed node is on the patch ``edge``."""
+    deepest, at_edge = -math.inf, False
+    for i in range(active.shape[0]):
+        a = active[i]
+        pressing[i] = force[i] * f[i] if a else 0.0
+        k[i] = tangent[i] * z[i] if a else 0.0
+        u_out[i] = u[i]
+        in_contact[i] = a
+        deepest = max(deepest, x0[i])
+        at_edge = at_edge or (a and edge[i])
+    return deepest, at_edge
 
 
 @njit(cache=True)

@@ -155,7 +155,7 @@ def _polytope(c, mat, planes, x, y, out, hi):
 
 
 def outline_coverage(
-    shapes: list,
+    geoms: tuple,
     x: np.ndarray,
     y: np.ndarray,
     cells: np.ndarray,
@@ -169,19 +169,19 @@ def outline_coverage(
     undeformed surface z = 0) into ``fraction``, and its depth [m] at the pressed point
     nearest the centre into ``depth`` (-inf where it presses none of the cell), that
     point's (x, y) [m] into ``points`` (``(2, len(cells))``).
-    ``shapes``: the indenter's geoms as ``(Shape, pos, mat)`` (MuJoCo's ``geom_xpos``,
-    ``geom_xmat``), its face and, when it is near the surface, its stem.
+    ``geoms``: the indenter's geoms in the world (:meth:`Geoms.at`, or :func:`pack`), its
+    face and, when it is near the surface, its stem.
 
     The fraction is ``f_x f_y``: the pressed parts of the two lines through that point
     along x and y (a convex indenter, or coaxial ones, presses one interval of a line;
     its ends found exactly, :func:`_pressed_interval`). That is exact for an outline along the grid,
     corners included, and continuous in the indenter's position for any outline.
     """
-    _coverage(*_pack(shapes), x, y, cells, cell, fraction, depth, points)
+    _coverage(*geoms, x, y, cells, cell, fraction, depth, points)
 
 
 def outline_depths(
-    shapes: list,
+    geoms: tuple,
     surface: np.ndarray,
     cells: np.ndarray,
     points: np.ndarray,
@@ -191,22 +191,42 @@ def outline_depths(
 ) -> bool:
     """The indenter's depth [m] at the outline's cells ``cells`` into ``depth``: over the
     cell's centre (``surface``, where finite) or at the pressed point nearest it that
-    :func:`outline_coverage` found (``points``); ``shapes`` as for that function. Returns
+    :func:`outline_coverage` found (``points``); ``geoms`` as for that function. Returns
     whether each cell still has the indenter over its centre (finite ``surface``) where
     ``over`` says it had, and is still pressed (depth > 0) where ``pressed`` says it was.
     """
-    return _outline_depths(*_pack(shapes), surface, cells, points, over, pressed, depth)
+    return _outline_depths(*geoms, surface, cells, points, over, pressed, depth)
 
 
-def _pack(shapes: list) -> tuple:
-    """The geoms' shapes as the compiled functions take them: kinds, radii, their
-    half-spaces in the world (``N . p <= off`` rows), where each geom's end, centres."""
+def pack(shapes: list) -> tuple:
+    """Geoms as the compiled functions take them, from ``(Shape, pos, mat)`` triples
+    (world position [m], rotation (9,)): kinds, radii, their half-spaces in the world
+    (``N . p <= off`` rows), where each geom's end, centres [m]."""
     pos = np.array([p for _, p, _ in shapes], dtype=float).reshape(-1, 3)
     mats = np.array([m for _, _, m in shapes], dtype=float).reshape(-1, 9)
     kinds, radii, planes, ends = _packed_shapes(tuple(sh for sh, _, _ in shapes))
     world = np.empty_like(planes)
     _world_planes(planes, ends, pos, mats, world)
     return kinds, radii, world, ends, pos
+
+
+class Geoms:
+    """Geoms ``ids`` of a model with their shapes, packed once; :meth:`at` places them
+    where MuJoCo's data has them (what :func:`pack` gives, without its lists: the tissue
+    asks every step)."""
+
+    def __init__(self, shapes: tuple[Shape, ...], ids: tuple[int, ...]):
+        self.kinds, self.radii, self.planes, self.ends = _packed_shapes(shapes)
+        self.ids = np.asarray(ids, dtype=np.int64)
+        self._pos, self._mats = np.full((len(ids), 3), np.nan), np.full((len(ids), 9), np.nan)
+        self._world = np.empty_like(self.planes)
+
+    def at(self, d: mujoco.MjData) -> tuple:
+        """The packed geoms at ``d``'s poses (arrays reused by the next call)."""
+        np.take(d.geom_xpos, self.ids, axis=0, out=self._pos)
+        np.take(d.geom_xmat, self.ids, axis=0, out=self._mats)
+        _world_planes(self.planes, self.ends, self._pos, self._mats, self._world)
+        return self.kinds, self.radii, self._world, self.ends, self._pos
 
 
 @functools.lru_cache(maxsize=16)
