@@ -208,3 +208,18 @@ def test_bad_specs(kw, message):
         scene.build(scene.SceneSpec(**kw))
     with pytest.raises(SceneError, match="unknown indenter"):
         Indenter("cone")
+
+
+def test_a_node_grid_beyond_mujocos_bodies_is_refused_before_it_is_built(tmp_path, capsys):
+    """256 x 256 MuJoCo-contact nodes are more bodies than MuJoCo compiles (fewer than
+    65 534): `scene --export` says so in one line, exit 2, and writes nothing (it ended
+    in MuJoCo's ValueError traceback)."""
+    from tissuesim.cli import main
+
+    out = tmp_path / "scene.xml"
+    code = main(["scene", "--export", str(out), "--grid", "256", "--contact", "mujoco"])
+    err = capsys.readouterr().err
+    assert code == 2 and "65548 bodies" in err and "Traceback" not in err
+    assert not out.exists()
+    with pytest.raises(SceneError, match="one body a node"):
+        scene.build(scene.SceneSpec(grid=GridSpec(256, 256, 1e-4), contact="mujoco")).compile()

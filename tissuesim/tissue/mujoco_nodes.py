@@ -69,6 +69,10 @@ def node_radius(grid: GridSpec) -> float:
     return NODE_RADIUS * grid.cell
 
 
+MAX_BODIES = 65534
+"""MuJoCo's bound on a model's bodies (and flexes): its compiler refuses as many."""
+
+
 def insert_nodes(spec: mujoco.MjSpec, grid: GridSpec, face: str, timestep: float) -> None:
     """Put the node bodies ``node0..`` into the ``tissue`` body of a scene's model spec.
 
@@ -79,6 +83,13 @@ def insert_nodes(spec: mujoco.MjSpec, grid: GridSpec, face: str, timestep: float
     over thousands of nodes costs more than their contacts. ``timestep`` [s]:
     the scene's physics step (:func:`node_mass`).
     """
+    bodies = len(spec.bodies) + grid.n
+    if bodies >= MAX_BODIES:
+        raise SceneError(
+            f"the MuJoCo-contact tissue is one body a node: {grid.nx} x {grid.ny} nodes make "
+            f"{bodies} bodies, MuJoCo takes fewer than {MAX_BODIES} (use --contact tissue "
+            "or a coarser grid)"
+        )
     r = node_radius(grid)
     m = node_mass(grid, timestep)
     inertia = [max(0.4 * m * r**2, 1e-14)] * 3  # MuJoCo refuses < 1e-15
