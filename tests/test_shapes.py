@@ -45,12 +45,10 @@ def test_the_pressed_interval_of_a_line_equals_bisection(geoms):
     for _ in range(200):
         R = Rotation.from_rotvec(rng.normal(0.0, 0.3, 3)).as_matrix()
         centre = np.array([0.0, 0.0, rng.uniform(-0.002, 0.002)])
-        found = []
-        for name in geoms:
-            g = model.geom(name).id
-            pos = centre + R @ np.array(OFFSET.get(name, (0.0, 0.0, 0.0)))
-            found.append((shapes.shape_of(model, g), pos, R.ravel()))
-        args = shapes.pack(found)
+        ids = tuple(model.geom(name).id for name in geoms)
+        pos = [centre + R @ np.array(OFFSET.get(name, (0.0, 0.0, 0.0))) for name in geoms]
+        found = shapes.Geoms(tuple(shapes.shape_of(model, g) for g in ids), ids)
+        args = found.place(pos, [R.ravel()] * len(ids))
         px, py = rng.uniform(-0.003, 0.003, 2)
         if not shapes._depth_at(*args, px, py) > 0:
             continue  # the interval runs through a pressed point

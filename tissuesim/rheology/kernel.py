@@ -80,29 +80,49 @@ with small parameters became subnormal numbers (about 100 cycles per operation),
 tripled the cost of every released node."""
 
 
+def _ln2_reduced(x: float) -> tuple[float, float]:
+    """Cody-Waite reduction ``x = k ln2 + r``, ``|r| <= ln2 / 2`` (``ln2`` in two parts,
+    so ``r`` is exact): returns ``(k, r)``."""
+    k = math.floor(x * _INV_LN2 + 0.5)
+    return k, (x - k * _LN2_HI) - k * _LN2_LO
+
+
+ln2_reduced = njit(inline="always", cache=True)(_ln2_reduced)
+
+
+def _estrin12(r: float, r2: float, r4: float, c: tuple) -> float:
+    """``sum c[n] r^n``, ``n = 0..11`` (``r2 = r^2``, ``r4 = r^4``), by Estrin's scheme."""
+    a0 = c[0] + r * c[1]
+    a1 = c[2] + r * c[3]
+    a2 = c[4] + r * c[5]
+    a3 = c[6] + r * c[7]
+    a4 = c[8] + r * c[9]
+    a5 = c[10] + r * c[11]
+    return (a0 + r2 * a1) + r4 * ((a2 + r2 * a3) + r4 * (a4 + r2 * a5))
+
+
+estrin12 = njit(inline="always", cache=True)(_estrin12)
+
+_EXP_TAIL = tuple(1.0 / math.factorial(n + 2) for n in range(12))
+"""``1 / (n + 2)!``: ``(e^r - 1 - r) / r^2 = sum of r^n / (n + 2)!``."""
+_PHI1_TAIL = tuple(1.0 / math.factorial(n + 3) for n in range(12))
+"""``1 / (n + 3)!``: ``(phi1(r) - 1 - r / 2) / r^2 = sum of r^n / (n + 3)!``."""
+
+
 def _exp_reduced(x: float) -> tuple[float, float]:
     """``exp(x) = p 2^k`` for ``x`` in :data:`FAST_EXP_RANGE`: returns ``(p, k)``.
 
-    Cody-Waite reduction ``x = k ln2 + r``, ``|r| <= ln2 / 2``, and the Taylor
-    polynomial of exp(r) to r^13 (truncation below 4e-18 relative), as
-    ``1 + (r + r^2 q(r))`` with ``q`` by Estrin's scheme (a dependency chain of 8
-    operations where Horner's has 26: the fast pass's loops are bound by that latency,
-    not by their operation count). Within 1 ulp of ``math.exp`` (measured,
+    :func:`_ln2_reduced`, and the Taylor polynomial of exp(r) to r^13 (truncation
+    below 4e-18 relative), as ``1 + (r + r^2 q(r))`` with ``q`` by Estrin's scheme (a
+    dependency chain of 8 operations where Horner's has 26: the fast pass's loops are
+    bound by that latency, not by their operation count). Within 1 ulp of ``math.exp`` (measured,
     tests/test_kernel_stiff.py), written as plain arithmetic so that a loop of it
     vectorises (numba's ``math.exp`` is a scalar library call).
     """
-    k = math.floor(x * _INV_LN2 + 0.5)
-    r = (x - k * _LN2_HI) - k * _LN2_LO
+    k, r = ln2_reduced(x)
     r2 = r * r
     r4 = r2 * r2
-    # q = (e^r - 1 - r) / r^2 = sum of r^n / (n + 2)!, n = 0..11
-    a0 = 1.0 / 2.0 + r * (1.0 / 6.0)
-    a1 = 1.0 / 24.0 + r * (1.0 / 120.0)
-    a2 = 1.0 / 720.0 + r * (1.0 / 5040.0)
-    a3 = 1.0 / 40320.0 + r * (1.0 / 362880.0)
-    a4 = 1.0 / 3628800.0 + r * (1.0 / 39916800.0)
-    a5 = 1.0 / 479001600.0 + r * (1.0 / 6227020800.0)
-    q = (a0 + r2 * a1) + r4 * ((a2 + r2 * a3) + r4 * (a4 + r2 * a5))
+    q = estrin12(r, r2, r4, _EXP_TAIL)  # (e^r - 1 - r) / r^2
     return 1.0 + (r + r2 * q), k
 
 
@@ -168,24 +188,16 @@ def _phi1_reduced(z: float) -> float:
     """phi1 for ``-PHI1_STIFF < z < _PHI1_SERIES`` as plain arithmetic (no library call:
     a loop of it vectorises; its one division needs ``error_model="numpy"`` in the loop's
     function): ``e^z - 1 = 2^k (e^r - 1) + (2^k - 1)`` with the reduction of
-    :func:`_exp_reduced`, ``e^r - 1 = r phi1(r)`` and ``phi1(r)`` its Taylor polynomial to
+    :func:`_ln2_reduced`, ``e^r - 1 = r phi1(r)`` and ``phi1(r)`` its Taylor polynomial to
     r^13 (truncation below 3e-19) by Estrin's scheme; ``2^k - 1`` is exact, the sum does
     not cancel (``k <= -1`` only where ``z < -ln2 / 2``), so ``phi1(z) = (e^z - 1) / z``
     is within 2 ulp of ``expm1(z) / z`` (measured, tests/test_kernel_stiff.py; the 12
     doublings of phi1 this replaces: 3 ulp, at 1.5 times the cost); ``phi1(r)`` itself
     where ``k = 0``; the series, bit for bit, where ``|z| < _PHI1_SERIES``."""
-    k = math.floor(z * _INV_LN2 + 0.5)
-    r = (z - k * _LN2_HI) - k * _LN2_LO
+    k, r = ln2_reduced(z)
     r2 = r * r
     r4 = r2 * r2
-    # phi1(r) = 1 + r / 2 + r^2 q, q = sum of r^n / (n + 3)!, n = 0..11
-    a0 = 1.0 / 6.0 + r * (1.0 / 24.0)
-    a1 = 1.0 / 120.0 + r * (1.0 / 720.0)
-    a2 = 1.0 / 5040.0 + r * (1.0 / 40320.0)
-    a3 = 1.0 / 362880.0 + r * (1.0 / 3628800.0)
-    a4 = 1.0 / 39916800.0 + r * (1.0 / 479001600.0)
-    a5 = 1.0 / 6227020800.0 + r * (1.0 / 87178291200.0)
-    q = (a0 + r2 * a1) + r4 * ((a2 + r2 * a3) + r4 * (a4 + r2 * a5))
+    q = estrin12(r, r2, r4, _PHI1_TAIL)  # phi1(r) = 1 + r / 2 + r^2 q
     g = r * 0.5 + r2 * q  # phi1(r) - 1
     s = pow2(k)
     p = 1.0 + g if k == 0 else (s * (r + r * g) + (s - 1.0)) / z

@@ -169,7 +169,7 @@ def outline_coverage(
     undeformed surface z = 0) into ``fraction``, and its depth [m] at the pressed point
     nearest the centre into ``depth`` (-inf where it presses none of the cell), that
     point's (x, y) [m] into ``points`` (``(2, len(cells))``).
-    ``geoms``: the indenter's geoms in the world (:meth:`Geoms.at`, or :func:`pack`), its
+    ``geoms``: the indenter's geoms in the world (:meth:`Geoms.at`), its
     face and, when it is near the surface, its stem.
 
     The fraction is ``f_x f_y``: the pressed parts of the two lines through that point
@@ -198,22 +198,11 @@ def outline_depths(
     return _outline_depths(*geoms, surface, cells, points, over, pressed, depth)
 
 
-def pack(shapes: list) -> tuple:
-    """Geoms as the compiled functions take them, from ``(Shape, pos, mat)`` triples
-    (world position [m], rotation (9,)): kinds, radii, their half-spaces in the world
-    (``N . p <= off`` rows), where each geom's end, centres [m]."""
-    pos = np.array([p for _, p, _ in shapes], dtype=float).reshape(-1, 3)
-    mats = np.array([m for _, _, m in shapes], dtype=float).reshape(-1, 9)
-    kinds, radii, planes, ends = _packed_shapes(tuple(sh for sh, _, _ in shapes))
-    world = np.empty_like(planes)
-    _world_planes(planes, ends, pos, mats, world)
-    return kinds, radii, world, ends, pos
-
-
 class Geoms:
-    """Geoms ``ids`` of a model with their shapes, packed once; :meth:`at` places them
-    where MuJoCo's data has them (what :func:`pack` gives, without its lists: the tissue
-    asks every step)."""
+    """Geoms ``ids`` of a model with their shapes, packed once for the compiled functions;
+    :meth:`at` (or :meth:`place`) puts them in the world: kinds, radii, their half-spaces
+    in the world (``N . p <= off`` rows), where each geom's ends, centres [m]. The arrays
+    are reused by the next call (the tissue asks every step)."""
 
     def __init__(self, shapes: tuple[Shape, ...], ids: tuple[int, ...]):
         self.kinds, self.radii, self.planes, self.ends = _packed_shapes(shapes)
@@ -222,9 +211,19 @@ class Geoms:
         self._world = np.empty_like(self.planes)
 
     def at(self, d: mujoco.MjData) -> tuple:
-        """The packed geoms at ``d``'s poses (arrays reused by the next call)."""
+        """The packed geoms at ``d``'s poses."""
         np.take(d.geom_xpos, self.ids, axis=0, out=self._pos)
         np.take(d.geom_xmat, self.ids, axis=0, out=self._mats)
+        return self._placed()
+
+    def place(self, pos, mats) -> tuple:
+        """The packed geoms at positions ``pos`` [m] ``(n, 3)`` and rotations ``mats``
+        ``(n, 9)``, in the order of ``ids``."""
+        self._pos[:] = np.reshape(pos, self._pos.shape)
+        self._mats[:] = np.reshape(mats, self._mats.shape)
+        return self._placed()
+
+    def _placed(self) -> tuple:
         _world_planes(self.planes, self.ends, self._pos, self._mats, self._world)
         return self.kinds, self.radii, self._world, self.ends, self._pos
 
@@ -263,7 +262,7 @@ def _outline_depths(kinds, radii, planes, ends, pos, surface, cells, points, ove
 @njit(cache=True)
 def _depth_at(kinds, radii, planes, ends, pos, px, py):
     """The indenter's depth [m] below z = 0 over the point (px, py) [m] (-inf: not over):
-    the deepest of its geoms there (``planes`` in the world, :func:`_pack`)."""
+    the deepest of its geoms there (``planes`` in the world, :meth:`Geoms.at`)."""
     best = -math.inf
     for g in range(kinds.shape[0]):
         c = pos[g]
