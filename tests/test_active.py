@@ -247,6 +247,8 @@ def test_bench_palpation_refuses_bad_input_with_one_line_and_no_file(tmp_path, c
         ["--phantoms", "nope"],
         ["--seeds", "0"],
         ["--budget", "1"],
+        ["--workers", "0"],
+        ["--engine", "nope"],
     ):
         assert main(["bench-palpation", *argv, "--out", str(out)]) == 2
         err = capsys.readouterr().err
@@ -272,3 +274,21 @@ def test_bench_palpation_writes_one_row_per_run(tmp_path, capsys):
     ]
     assert all(r["out.presses"] == 3 and r["out.false_inclusions"] == 0 for r in rows)
     assert rows[0]["out.travel_m"] == pytest.approx(math.hypot(6e-3, 6e-3) + 3e-3, rel=1e-9)
+
+
+def test_the_benchmark_on_worker_processes_writes_the_rows_it_writes_in_process(tmp_path):
+    """Through the sweep engine's local processes: the same rows, in the same order, but
+    for the wall time (and a run's host)."""
+    import pyarrow.parquet as pq
+
+    tables = {}
+    for name, extra in (("one", []), ("two", ["--workers", "2"])):
+        out = tmp_path / f"{name}.parquet"
+        argv = ["bench-palpation", "--strategy", "random", "--phantoms", "uniform,single-d4-r8.2"]
+        assert main([*argv, "--seeds", "1", "--budget", "4", *extra, "--out", str(out)]) == 0
+        tables[name] = [
+            {k: v for k, v in r.items() if k != "wall_time_s"}
+            for r in pq.read_table(out).to_pylist()
+        ]
+    assert tables["one"] == tables["two"] and len(tables["one"]) == 2
+    assert [r["in.phantom"] for r in tables["two"]] == ["uniform", "single-d4-r8.2"]

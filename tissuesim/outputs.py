@@ -218,11 +218,24 @@ def check_output(path: str | Path, suffixes: tuple[str, ...] = ()) -> Path:
 
 
 def write_csv(path: str | Path, columns: dict[str, np.ndarray]) -> None:
-    """Write equal-length columns (header = keys) atomically; 17 digits: floats round-trip."""
+    """Write equal-length columns (header = keys) atomically; 17 digits: floats round-trip.
+    A column of strings (e.g. a row's kind) is written as it is: no comma or line break."""
     names = list(columns)
-    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    arrays = [np.asarray(columns[n]) for n in names]
+    text = [a.dtype.kind in "US" for a in arrays]
+    fmt: str | list[str] = "%.17g"
+    if any(text):
+        for name, a, t in zip(names, arrays, text, strict=True):
+            if t and any("," in v or "\n" in v for v in a.astype(str)):
+                raise ValueError(f"CSV column {name!r}: a value holds a comma or line break")
+        data = np.empty((len(arrays[0]), len(names)), dtype=object)  # floats stay floats
+        for j, (a, t) in enumerate(zip(arrays, text, strict=True)):
+            data[:, j] = a.astype(str) if t else a.astype(float)
+        fmt = ["%s" if t else "%.17g" for t in text]
+    else:
+        data = np.column_stack([a.astype(float) for a in arrays])
     with atomic_path(path) as tmp:
-        np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+        np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
 
 
 def json_ready(obj):

@@ -212,25 +212,13 @@ def plot_stiffness_map(path, m, det, truth=None, patch=None, title: str = "") ->
     im = ax.imshow(m.grid(m.stiffness), origin="lower", extent=extent, cmap="inferno")
     fig.colorbar(im, ax=ax, label="stiffness [N/m] (force / depth)")
     if truth is not None and patch is not None:
-        gx, gy = np.meshgrid(
-            np.linspace(extent[0], extent[1], 200) * 1e-3,
-            np.linspace(extent[2], extent[3], 200) * 1e-3,
-        )
-        xy = np.column_stack([gx.ravel(), gy.ravel()])
-        for r in truth.regions:
-            w = r.weight(xy, patch).reshape(gx.shape)
-            if w.max() > 0.5:
-                ax.contour(gx * 1e3, gy * 1e3, w, levels=[0.5], colors="cyan", linewidths=1)
+        _true_outlines(ax, truth, patch, extent)
     if det.found:
         cx, cy = (v * 1e3 for v in det.centre)
         ax.plot(cx, cy, "+", color="lime", ms=12, mew=2, label="detected centre")
         if math.isfinite(det.area):
-            a = np.linspace(0, 2 * math.pi, 100)
-            u, v = det.semi_axes[0] * np.cos(a), det.semi_axes[1] * np.sin(a)
-            c, s = math.cos(det.angle), math.sin(det.angle)
             ax.plot(
-                cx + 1e3 * (c * u - s * v),
-                cy + 1e3 * (s * u + c * v),
+                *_ellipse_mm(det.centre, det.semi_axes, det.angle),
                 color="lime",
                 lw=1.5,
                 label=f"detected, {det.area * 1e6:.3g} mm$^2$",
@@ -240,6 +228,90 @@ def plot_stiffness_map(path, m, det, truth=None, patch=None, title: str = "") ->
     ax.set_ylabel("y [mm]")
     ax.set_title(title or ("inclusion detected" if det.found else "no inclusion detected"))
     _save(fig, path)
+
+
+def plot_active_scan(
+    path, table: dict, inclusions: list, truth=None, patch=None, half_width=None, title=""
+) -> None:
+    """An active scan (:class:`tissuesim.jobs.scan.ActiveScanResult`): its presses from
+    ``table`` (its CSV columns: ``x_m``, ``y_m``, ``stiffness_N_per_m``, ``kind``) coloured
+    by stiffness [N/m], the depth presses marked, the fitted outlines ``inclusions`` (the
+    summary's: ``centre_m``, ``semi_axes_m``, ``angle_rad``, ``depth_m``), the scan area
+    +-``half_width`` [m] and, with ``truth`` (a tissue map) and ``patch`` (its sides [m]),
+    the true regions' outlines; PNG written atomically."""
+    from matplotlib.patches import Rectangle
+
+    fig = _figure(figsize=(6, 5))
+    ax = fig.subplots()
+    x, y = np.asarray(table["x_m"]) * 1e3, np.asarray(table["y_m"]) * 1e3
+    kind = np.asarray(table["kind"])
+    on_map = kind == "map"
+    pts = ax.scatter(
+        x[on_map],
+        y[on_map],
+        c=np.asarray(table["stiffness_N_per_m"])[on_map],
+        cmap="inferno",
+        s=40,
+        edgecolors="k",
+        linewidths=0.5,
+        label="presses (in order: numbered)",
+        zorder=3,
+    )
+    fig.colorbar(pts, ax=ax, label="stiffness [N/m] (force / depth)")
+    for i, (px, py) in enumerate(zip(x[on_map], y[on_map], strict=True)):
+        ax.annotate(str(i + 1), (px, py), xytext=(3, 3), textcoords="offset points", fontsize=6)
+    if (~on_map).any():
+        ax.plot(x[~on_map], y[~on_map], "x", color="tab:blue", ms=9, mew=2, label="depth presses")
+    if half_width is not None:
+        w = 2e3 * half_width
+        ax.add_patch(Rectangle((-w / 2, -w / 2), w, w, fill=False, ls="--", color="grey"))
+    side = 1e3 * (patch[0] / 2 if patch is not None else (half_width or 6e-3) + 1e-3)
+    extent = [-side, side, -side, side]
+    for inc in inclusions:  # wider than the true outline drawn over it: both show
+        d = inc.get("depth_m")
+        ax.plot(
+            *_ellipse_mm(inc["centre_m"], inc["semi_axes_m"], inc["angle_rad"]),
+            color="lime",
+            lw=3,
+            label="fitted" + (f", {d * 1e3:.2g} mm deep" if d is not None else ""),
+        )
+    if truth is not None and patch is not None:
+        _true_outlines(ax, truth, patch, extent)
+        ax.plot([], [], color="cyan", lw=1, label="true")  # the contours' legend entry
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    found = "inclusion found" if inclusions else "no inclusion found"
+    ax.set_title(title or f"{int(on_map.sum())} presses: {found}", fontsize=9)
+    _save(fig, path)
+
+
+def _true_outlines(ax, truth, patch, extent) -> None:
+    """The outlines (weight 0.5) of ``truth``'s regions (a tissue map on ``patch``, its
+    sides [m]) over ``extent`` [mm] (x0, x1, y0, y1), in cyan."""
+    gx, gy = np.meshgrid(
+        np.linspace(extent[0], extent[1], 200) * 1e-3,
+        np.linspace(extent[2], extent[3], 200) * 1e-3,
+    )
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    for r in truth.regions:
+        w = r.weight(xy, patch).reshape(gx.shape)
+        if w.max() > 0.5:
+            ax.contour(gx * 1e3, gy * 1e3, w, levels=[0.5], colors="cyan", linewidths=1)
+
+
+def _ellipse_mm(centre, semi_axes, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """x, y [mm] around an ellipse: ``centre`` and ``semi_axes`` [m], ``angle`` [rad] of
+    the first axis from x."""
+    import math
+
+    a = np.linspace(0, 2 * math.pi, 100)
+    u, v = semi_axes[0] * np.cos(a), semi_axes[1] * np.sin(a)
+    c, s = math.cos(angle), math.sin(angle)
+    return 1e3 * (centre[0] + c * u - s * v), 1e3 * (centre[1] + s * u + c * v)
 
 
 def plot_service(

@@ -1,12 +1,9 @@
-"""The benchmark: a strategy on a phantom with a seed, press by press, then scored.
+"""The benchmark: a strategy on a phantom with a seed, then scored.
 
-One run: a :class:`~tissuesim.active.press.Presser` on the phantom's map (sensor noise
-from the run's generator), the strategy asked for presses until it stops (or its
-budget), the map estimated from all of them (:func:`tissuesim.active.estimate.estimate`,
-the same estimator for every strategy, its outlines fitted through the press's
-footprint on the phantom's healthy tissue) and scored (:mod:`tissuesim.active.score`).
-Simulated time: every press's own duration plus the travel between presses (from the
-patch centre, minimum-jerk at the kinematic indenter's speed).
+One run: an active palpation of the phantom's map (:func:`tissuesim.active.palpate.palpate`:
+the strategy's presses, the map with its fitted outlines, the same estimator for every
+strategy, and each outlined inclusion's depth), scored against the phantom's truth
+(:mod:`tissuesim.active.score`, and :func:`depth_scores`).
 """
 
 import math
@@ -16,10 +13,10 @@ import numpy as np
 
 from tissuesim.active.estimate import estimate
 from tissuesim.active.footprint import Footprint
+from tissuesim.active.palpate import ActivePalpation, generators, palpate
 from tissuesim.active.phantoms import Phantom
-from tissuesim.active.press import Presser, PressSetup, travel_time
-from tissuesim.active.score import score
-from tissuesim.active.strategies import make_strategy
+from tissuesim.active.press import PressSetup
+from tissuesim.active.score import PATCH, score
 from tissuesim.errors import TissueSimError
 from tissuesim.stopping import check_stop
 
@@ -33,28 +30,48 @@ def run_one(
 ) -> dict:
     """One run's outputs (SI, JSON-ready; :mod:`tissuesim.active.score` for the scores)."""
     setup = setup or PressSetup()
-    press_rng, strategy_rng, _ = run_generators(phantom, seed)
-    presser = Presser(phantom.map, setup, press_rng)
-    fp = Footprint.of(phantom.map.base, setup)  # the healthy tissue's law, known
-    strat = make_strategy(strategy, setup.half_width, strategy_rng, budget, fp)
-    presses, travel, sim_time, at = [], 0.0, 0.0, (0.0, 0.0)
-    while (point := strat.next_press(presses)) is not None:
-        check_stop()
-        p = presser.press(*point)
-        travel += math.dist(at, point)
-        sim_time += travel_time(at, point, setup.travel_speed()) + p.duration
-        at = point
-        presses.append(p)
-    out = {"presses": len(presses), "simulated_time_s": sim_time, "travel_m": travel}
+    run = palpate(phantom.map, strategy, run_generators(phantom, seed), setup, budget)
+    summary = run.summary()
+    out = {k: summary[k] for k in ("presses", "depth_presses", "simulated_time_s", "travel_m")}
     # the observations themselves: the map can be scored again without the physics
-    out["press_log"] = [[p.x, p.y, p.stiffness, p.stiffness_se, p.duration] for p in presses]
-    out.update(score_presses(presses, phantom, seed, setup))
+    out["press_log"] = [[p.x, p.y, p.stiffness, p.stiffness_se, p.duration] for p in run.presses]
+    if run.estimate is not None:
+        out.update(score(run.estimate, phantom))
+    out.update(depth_scores(run, phantom))
     return out
 
 
 def run_generators(phantom: Phantom, seed: int) -> list:
     """A run's three generators: the presses' sensor noise, the strategy's, the map's."""
-    return np.random.default_rng([seed, phantom.seed]).spawn(3)
+    return generators(seed, phantom.seed)
+
+
+def depth_scores(run: ActivePalpation, phantom: Phantom) -> dict:
+    """Per true inclusion outlined by a fitted one (the fitted centre within the true
+    one's equivalent radius plus 2 mm of its centre, the nearest): the estimated depth's
+    error [m] and the error over its standard deviation; the means over those inclusions,
+    and the estimated depth and its sd of the first (None where nothing is matched)."""
+    fitted = run.estimate.fitted if run.estimate is not None else None
+    shapes = fitted.shapes if fitted is not None and run.depths else []
+    errors, z = [], []
+    for truth in phantom.truth(PATCH):
+        if not shapes:
+            break
+        reach = math.sqrt(truth["area_m2"] / math.pi) + 2e-3
+        dist = [math.dist(s.center, truth["centre_m"]) for s in shapes]
+        j = int(np.argmin(dist))
+        if dist[j] <= reach and run.depths[j] is not None:
+            d = run.depths[j]
+            errors.append(d.mean - truth["region"].depth)
+            if d.sd > 0:
+                z.append(errors[-1] / d.sd)
+    first = run.depths[0] if run.depths else None
+    return {
+        "depth_m": first.mean if first else None,
+        "depth_sd_m": first.sd if first else None,
+        "depth_error_m": float(np.mean(errors)) if errors else None,
+        "depth_z": float(np.mean(z)) if z else None,
+    }
 
 
 def score_presses(
@@ -62,7 +79,8 @@ def score_presses(
 ) -> dict:
     """The scores of the map of ``presses`` (of run ``seed`` on ``phantom``); the same as
     the run's own when ``presses`` are its ``press_log``: the map's generator is its own.
-    ``fit`` False: the map's half-maximum outlines instead of the fitted ones."""
+    ``fit`` False: the map's half-maximum outlines instead of the fitted ones. The depth
+    scores are not recomputed (the log keeps no force curves)."""
     setup = setup or PressSetup()
     if len(presses) < 2:
         return {}
@@ -79,37 +97,51 @@ def run_bench(
     budget: int | None = None,
     progress=None,
 ) -> list[dict]:
-    """Every strategy on every phantom with seeds ``0..seeds-1``: rows in the sweep
-    table's layout (``task_id, index, status, error, seed, in.*, out.*, wall_time_s,
-    host``)."""
+    """Every strategy on every phantom with seeds ``0..seeds-1``, one after the other in
+    this process: rows in the sweep table's layout (:func:`bench_row`), in the order of
+    :func:`runs` (:mod:`tissuesim.sweep.palpation` runs them on a sweep engine instead).
+    ``progress`` takes each row as it ends."""
     import socket
 
-    rows, index = [], 0
-    for name in strategies:
-        for ph in phantoms:
-            for seed in range(seeds):
-                t0 = time.perf_counter()
-                status, error, out = "ok", None, {}
-                try:
-                    out = run_one(name, ph, seed, setup, budget)
-                except TissueSimError as exc:  # a failed run is a row, as in a sweep
-                    status, error = "failed", str(exc)
-                rows.append(
-                    {
-                        "task_id": f"{name}/{ph.name}/{seed}",
-                        "index": index,
-                        "status": status,
-                        "error": error,
-                        "seed": seed,
-                        "in.strategy": name,
-                        "in.phantom": ph.name,
-                        "in.set": ph.set,
-                        **{f"out.{k}": v for k, v in out.items()},
-                        "wall_time_s": time.perf_counter() - t0,
-                        "host": socket.gethostname(),
-                    }
-                )
-                index += 1
-                if progress is not None:
-                    progress(rows[-1])
+    rows = []
+    for index, name, ph, seed in runs(strategies, phantoms, seeds):
+        check_stop()
+        t0 = time.perf_counter()
+        status, error, out = "ok", None, {}
+        try:
+            out = run_one(name, ph, seed, setup, budget)
+        except TissueSimError as exc:  # a failed run is a row, as in a sweep
+            status, error = "failed", str(exc)
+        wall = time.perf_counter() - t0
+        rows.append(
+            bench_row(index, name, ph, seed, status, error, out, wall, socket.gethostname())
+        )
+        if progress is not None:
+            progress(rows[-1])
     return rows
+
+
+def runs(strategies: list[str], phantoms: list[Phantom], seeds: int) -> list[tuple]:
+    """The benchmark's runs in table order: ``(index, strategy, phantom, seed)``."""
+    todo = ((n, p, k) for n in strategies for p in phantoms for k in range(seeds))
+    return [(i, n, p, k) for i, (n, p, k) in enumerate(todo)]
+
+
+def bench_row(
+    index: int, strategy: str, phantom: Phantom, seed: int, status, error, outputs, wall, host
+) -> dict:
+    """One run's row in the sweep table's layout (``task_id, index, status, error, seed,
+    in.*, out.*, wall_time_s, host``)."""
+    return {
+        "task_id": f"{strategy}/{phantom.name}/{seed}",
+        "index": index,
+        "status": status,
+        "error": error,
+        "seed": seed,
+        "in.strategy": strategy,
+        "in.phantom": phantom.name,
+        "in.set": phantom.set,
+        **{f"out.{k}": v for k, v in outputs.items()},
+        "wall_time_s": wall,
+        "host": host,
+    }

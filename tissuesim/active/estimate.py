@@ -21,9 +21,15 @@ not an inclusion) plus a Gaussian-process excess:
 - with the press's footprint, the inclusions found are then fitted through the forward
   model of a press (:mod:`tissuesim.active.fit`) and their outlines are the fitted
   shapes: the half maximum of a map blurred by a 3 mm contact disc sits inside a 6-10 mm
-  inclusion and outside a 2 mm one (:meth:`tissuesim.active.footprint.Footprint.edge_fraction`).
+  inclusion and outside a 2 mm one (:meth:`tissuesim.active.footprint.Footprint.edge_fraction`);
+- the margin region: the points whose probability of lying inside a fitted inclusion,
+  ``P(inside)``, is at least :data:`MARGIN_PROBABILITY`, from :data:`MARGIN_DRAWS` draws of
+  the fitted shapes from their parameters' distribution (:meth:`tissuesim.active.fit.Fit.sample`),
+  and the best estimate (the fitted outlines) itself; without a fit (no footprint,
+  nothing found) it is the best estimate.
 """
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -50,6 +56,21 @@ EVAL_SPACING = 0.5e-3
 
 BACKGROUND_QUANTILE = 0.25
 """Quantile of ``ln S`` the background plane goes through."""
+
+MARGIN_PROBABILITY = 0.05
+"""The margin region leaves a point out only where the fit is at least 95 % sure that it
+is healthy: ``P(inside) < 0.05``, the one-sided 95 % of a confidence bound (the margin
+guards against one error, an inclusion left out). Chosen on that principle, not on the
+phantoms; a true boundary point is then left out in about 5 % of runs."""
+
+MARGIN_DRAWS = 1000
+"""Draws of the fitted shapes behind ``P(inside)``: its Monte-Carlo error at
+:data:`MARGIN_PROBABILITY` is ``sqrt(0.05 0.95 / 1000)``, 0.007."""
+
+MARGIN_SEED = 0
+"""Seed of the draws' own generator, made afresh each estimate: the same draws every time,
+so that the margin is a function of the presses (a rescore reproduces it) and the map's
+generator, which the strategies share, is not touched."""
 
 
 def eval_grid(half_width: float, spacing: float = EVAL_SPACING) -> tuple[np.ndarray, tuple]:
@@ -174,6 +195,22 @@ class MapEstimate:
     peak_contrast: float
     fitted: object = None
 
+    @functools.cached_property  # on demand: a strategy's estimate never needs it
+    def p_inside(self) -> np.ndarray | None:
+        """Per point, the probability that it lies inside a fitted inclusion ``(n,)``
+        (:func:`inside_probability`), or None without a fit (or its covariance)."""
+        if self.fitted is None or self.fitted.cov is None:
+            return None
+        return inside_probability(self.fitted, self.xy)
+
+    @property
+    def margin(self) -> np.ndarray:
+        """Points in the margin region ``(n,)``: ``P(inside) >=`` :data:`MARGIN_PROBABILITY`
+        or in ``mask`` (module doc); ``mask`` itself without a fit."""
+        if self.p_inside is None:
+            return self.mask
+        return self.mask | (self.p_inside >= MARGIN_PROBABILITY)
+
 
 def estimate(
     presses,
@@ -234,6 +271,33 @@ def estimate(
     )
 
 
+def inside(shapes: list, xy: np.ndarray) -> np.ndarray:
+    """Per point ``xy`` [m] ``(n, 2)``: inside one of ``shapes`` (its weight >= 0.5, as the
+    truth's)."""
+    out = np.zeros(xy.shape[0], dtype=bool)
+    for s in shapes:
+        out |= s.weight(xy, None) >= 0.5
+    return out
+
+
+def inside_probability(
+    f, xy: np.ndarray, draws: int = MARGIN_DRAWS, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """Per point ``xy`` [m] ``(n, 2)``, the probability that it lies inside one of the
+    inclusions of fit ``f`` (:class:`tissuesim.active.fit.Fit`): the fraction of ``draws``
+    of its shapes (:meth:`~tissuesim.active.fit.Fit.sample`, from ``rng``, default one
+    seeded with :data:`MARGIN_SEED`) that contain it. Monte Carlo rather than a
+    linearisation: ``P`` is wanted where it is small, in the tail, where a boundary linear
+    in the parameters (the radius is ``exp`` of one) and the union of overlapping shapes
+    are poor approximations; 1000 draws on the 25 x 25 grid take about 70 ms, paid only
+    when the margin is asked for (:attr:`MapEstimate.p_inside`)."""
+    rng = np.random.default_rng(MARGIN_SEED) if rng is None else rng
+    count = np.zeros(xy.shape[0])
+    for shapes in f.sample(draws, rng):
+        count += inside(shapes, xy)
+    return count / draws
+
+
 def fitted_outlines(presses, footprint, gp_map: GPMap, xy, mu, components, radius_starts=None):
     """The fit, mask and components of the inclusions fitted to ``presses``
     (:func:`tissuesim.active.fit.fit`), started from the map's ``components``."""
@@ -248,7 +312,7 @@ def fitted_outlines(presses, footprint, gp_map: GPMap, xy, mu, components, radiu
     mask = np.zeros(xy.shape[0], dtype=bool)
     out = []
     for s in f.shapes:
-        part = s.weight(xy, None) >= 0.5
+        part = inside([s], xy)
         mask |= part
         out.append(
             {

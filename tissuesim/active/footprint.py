@@ -19,17 +19,36 @@ The blur is wide: the 3 mm sphere pressed 3 mm touches a disc of 3 mm radius, as
 as the benchmark's inclusions. The map's half maximum is therefore not the boundary: at
 the edge of a disc of radius ``a`` the press reads :meth:`Footprint.edge_fraction` of
 the contrast at its centre, 0.5 only for a half plane (docs/palpation-benchmark.md).
+
+On the layer (``setup.coupling == "layer"``) the nodes are coupled, and ``g`` is the
+healthy press's own contact pressure: each node's mean force over the hold in simulated
+presses on the uniform healthy tissue (:meth:`Footprint.simulated`). It is exact there
+for a surface inclusion of a scaled base too, up to its sampling of sub-cell positions:
+the layer's operator is the homogeneous tissue's (docs/layer.md), so the nodes'
+equivalent depths do not depend on their laws, and a node ``s`` times stiffer presses
+with ``s`` times the force. Against the layer's presses on the phantoms' discs it is
+within 0.17 % of the excess on 64 x 64 nodes (3.6 % on 32 x 32: a sub-cell sampling
+error; tests/test_active_layer.py). That the operator does not gather load onto a stiff
+inclusion is the simulator's approximation (17.7 % of the peak force below a finite-
+element reference, docs/layer.md), not the footprint's.
 """
 
+import dataclasses
 import functools
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from tissuesim.active.press import PressSetup
+from tissuesim.active.press import Presser, PressSetup
+from tissuesim.drivers.phases import ScanPhase
 from tissuesim.rheology.base import ModelParams
+from tissuesim.scan.raster import RasterRun
+from tissuesim.scan.sensor import IDEAL_SENSOR
+from tissuesim.sensors import Sensor
 from tissuesim.simulate import simulate_batch
+from tissuesim.tissue.maps import TissueMap
 from tissuesim.tissue.regions import Disc
 
 QUADRATURE = 0.2e-3
@@ -38,6 +57,11 @@ QUADRATURE = 0.2e-3
 DT = 2e-4
 """[s] time step of the element simulation behind :func:`hold_force` (300 steps of the
 60 ms ramp)."""
+
+SUBCELL = 4
+"""Press positions per cell side behind :meth:`Footprint.simulated` (4 x 4): the
+nodes' offsets from the press then sample the footprint every quarter cell (0.08 mm on
+the layer's 64 x 64 grid; the columns' quadrature: 0.2 mm)."""
 
 
 def hold_force(base: ModelParams, setup: PressSetup, u: np.ndarray) -> np.ndarray:
@@ -53,6 +77,26 @@ def hold_force(base: ModelParams, setup: PressSetup, u: np.ndarray) -> np.ndarra
     return f[t >= ramp - 1e-12].mean(axis=0)
 
 
+class _NodeForces(Sensor):
+    """Every node's pressing force [N] at each recorded step, kept aside (no column)."""
+
+    def __init__(self):
+        self.rows = []
+
+    def read(self, session, out: np.ndarray) -> None:
+        self.rows.append(session.tissue.pressing.copy())
+
+
+def node_forces(base: ModelParams, setup: PressSetup, at: tuple[float, float]) -> np.ndarray:
+    """[N] ``(n,)`` each node's mean force over the hold of ``setup``'s press at ``at``
+    [m] from the patch centre on the uniform tissue ``base``, read by an ideal sensor."""
+    ideal = dataclasses.replace(setup, sensor=IDEAL_SENSOR)
+    run = RasterRun(Presser(TissueMap(base), ideal, np.random.default_rng(0)).job(*at))
+    nodes = _NodeForces()
+    rec = run.session.run(run.driver, sensors=[*run.session.default_sensors(run.driver), nodes])
+    return np.mean(np.asarray(nodes.rows)[rec["scan_phase"] == ScanPhase.HOLD], axis=0)
+
+
 @dataclass(frozen=True, eq=False)
 class Footprint:
     """The press's weights: quadrature ``offsets`` [m] ``(m, 2)`` around the press point
@@ -64,7 +108,10 @@ class Footprint:
     @classmethod
     @functools.cache  # one per tissue and press: every run of a benchmark shares it
     def of(cls, base: ModelParams, setup: PressSetup) -> "Footprint":
-        """The footprint of ``setup``'s sphere on tissue ``base`` (module doc)."""
+        """The footprint of ``setup``'s sphere on tissue ``base`` (module doc): from the
+        element law on the columns, :meth:`simulated` on the layer."""
+        if setup.coupling == "layer":  # read by an ideal sensor whatever the setup's
+            return cls.simulated(base, dataclasses.replace(setup, sensor=IDEAL_SENSOR))
         R, d = setup.sphere, setup.depth
         rc = math.sqrt(max(2 * R * d - d * d, 0.0)) if d < R else R  # contact radius [m]
         n = int(math.ceil(rc / QUADRATURE))
@@ -76,6 +123,32 @@ class Footprint:
         g = hold_force(base, setup, u)
         offsets = np.column_stack([gx.ravel()[keep], gy.ravel()[keep]])
         return cls(offsets, g / g.sum())
+
+    @classmethod
+    @functools.cache
+    def simulated(cls, base: ModelParams, setup: PressSetup) -> "Footprint":
+        """The footprint as the simulator's presses weigh the tissue: the nodes' mean hold
+        forces (:func:`node_forces`) in presses on the uniform ``base`` at
+        :data:`SUBCELL` x :data:`SUBCELL` positions over one cell around the patch centre
+        (none on a node), at the nodes' offsets from each press [m], each press's
+        weights normalised and weighted equally. The grid, the sphere and the tissue
+        are symmetric under the patch's mirrors and its diagonal, so only the positions
+        with ``fx >= fy >= 0`` are simulated (3 of the 16) and the others mirrored."""
+        grid = setup.scene().grid
+        xy, fractions = grid.node_xy(), (np.arange(SUBCELL) + 0.5) / SUBCELL - 0.5
+        simulated, offsets, weights = {}, [], []
+        for fx, fy in itertools.product(fractions, repeat=2):
+            a, b = sorted((abs(fx), abs(fy)), reverse=True)
+            if (a, b) not in simulated:
+                at = np.array([a, b]) * grid.cell
+                f = node_forces(base, setup, tuple(at))
+                keep = f > 0  # the nodes in contact
+                simulated[a, b] = (xy[keep] - at, f[keep] / (f[keep].sum() * SUBCELL**2))
+            o, w = simulated[a, b]
+            o = o[:, ::-1] if abs(fy) > abs(fx) else o
+            offsets.append(o * np.sign([fx, fy]))
+            weights.append(w)
+        return cls(np.concatenate(offsets), np.concatenate(weights))
 
     def quadrature(self, points: np.ndarray) -> np.ndarray:
         """[m] ``(n m, 2)`` the quadrature points of presses at ``points`` ``(n, 2)``,

@@ -13,6 +13,18 @@ Per run (every area in [m^2], distance in [m]):
   overlaps), the mean over inclusions (None when nothing was estimated or nothing is
   true); ``missed``: true inclusions no estimated one overlaps;
 - ``false_inclusions``: estimated inclusions that overlap no true one.
+
+These score the best estimate (``est.mask``: the fitted outlines). The margin region
+(``est.margin``: the points an inclusion may reach with probability at least
+:data:`~tissuesim.active.estimate.MARGIN_PROBABILITY`, the best estimate without a fit)
+is scored as a region a resection would take:
+
+- ``margin_sensitivity``, ``margin_specificity``: as above, of the margin region;
+- ``margin_iou``: its points in the truth too over points in either;
+- ``margin_area_m2``: its area (the estimate's ``estimated_area_m2``, and the truth's
+  ``true_area_m2``, for scale);
+- ``margin_clear``: every true-inclusion point lies in it (None without an inclusion;
+  its mean over runs: the fraction of runs whose margin left no inclusion out).
 """
 
 import math
@@ -26,26 +38,44 @@ PATCH = (20e-3, 20e-3)
 """[m] the benchmark's patch (the scan's default)."""
 
 
+def confusion(truth: np.ndarray, guess: np.ndarray) -> dict:
+    """Sensitivity, specificity and IoU of the points ``guess`` against ``truth`` (module
+    doc), and the points in one but not the other."""
+    tp, fp = int((truth & guess).sum()), int((~truth & guess).sum())
+    fn, tn = int((truth & ~guess).sum()), int((~truth & ~guess).sum())
+    union = tp + fp + fn
+    return {
+        "sensitivity": tp / (tp + fn) if tp + fn else None,
+        "specificity": tn / (tn + fp) if tn + fp else None,
+        "iou": tp / union if union else 1.0,
+        "mismatch": fp + fn,
+    }
+
+
 def score(est: MapEstimate, phantom: Phantom) -> dict:
     """The scores of ``est`` on ``phantom`` (module doc)."""
     truth = phantom.truth_mask(est.xy, PATCH)
     guess = est.mask
     cell = EVAL_SPACING**2
-    tp, fp = int((truth & guess).sum()), int((~truth & guess).sum())
-    fn, tn = int((truth & ~guess).sum()), int((~truth & ~guess).sum())
-    union = tp + fp + fn
+    region = est.margin
+    best, margin = confusion(truth, guess), confusion(truth, region)
     out = {
         "found": est.found,
-        "sensitivity": tp / (tp + fn) if tp + fn else None,
-        "specificity": tn / (tn + fp) if tn + fp else None,
-        "iou": tp / union if union else 1.0,
-        "symmetric_difference_m2": (fp + fn) * cell,
+        "sensitivity": best["sensitivity"],
+        "specificity": best["specificity"],
+        "iou": best["iou"],
+        "symmetric_difference_m2": best["mismatch"] * cell,
         "estimated_area_m2": float(guess.sum() * cell),
         "true_area_m2": float(truth.sum() * cell),
         "area_error": float((guess.sum() - truth.sum()) / truth.sum()) if truth.any() else None,
         "peak_contrast": est.peak_contrast,
         "boundary_uncertainty_m2": est.boundary_uncertainty,
         "estimated_inclusions": len(est.components),
+        "margin_sensitivity": margin["sensitivity"],
+        "margin_specificity": margin["specificity"],
+        "margin_iou": margin["iou"],
+        "margin_area_m2": float(region.sum() * cell),
+        "margin_clear": bool(region[truth].all()) if truth.any() else None,
     }
     regions = phantom.truth(PATCH)
     masks = [r["region"].weight(est.xy, PATCH) >= 0.5 for r in regions]

@@ -1,5 +1,5 @@
-"""``tissuesim scan``: palpate the patch point by point (or sliding), map its stiffness, find
-the inclusion.
+"""``tissuesim scan``: palpate the patch point by point (or sliding, or where a palpation
+strategy chooses), map its stiffness, find the inclusion.
 
 The options are parsed here (units converted to SI); the rules are the job's
 (:class:`tissuesim.jobs.scan.ScanningJob`). :func:`prepare` (build and check) and
@@ -15,7 +15,7 @@ from tissuesim.cli import output_options
 from tissuesim.cli.palpate import DEFAULT_GRID
 from tissuesim.errors import OptionError, OutputError
 from tissuesim.indenters import KINDS, Indenter
-from tissuesim.jobs.scan import MODES, SENSORS, ScanningJob
+from tissuesim.jobs.scan import DEFAULT_STRATEGY, MODES, SENSORS, ScanningJob
 from tissuesim.jobs.tissue import DEFAULT_TISSUE
 from tissuesim.outputs import check_output, dumps_json, is_stream, write_csv
 from tissuesim.units import parse_quantity
@@ -39,21 +39,24 @@ DEFAULT_POINTS_TEXT = "9 (9 x 9)"
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "scan",
-        help="scan the tissue for stiff inclusions: a raster of indentations or a sliding scan "
-        "(stiffness map CSV, heat map, detection, JSON)",
+        help="scan the tissue for stiff inclusions: a raster of indentations, a sliding scan or "
+        "an active search (stiffness map CSV, heat map, detection, JSON)",
         description="A scanning palpation in MuJoCo: a raster of ramp-hold indentations (depth "
         "or force target) or a sliding scan (constant depth, or constant force with the thesis's "
         "chapter 5 controller), a stiffness map (mean force / mean depth per point) and the "
         "inclusion it shows (centre, area, contrast, confidence; with --tissue-map, the errors "
         "against the map). Default: the PSM presses a 3 mm sphere 3 mm deep at 750 mm/min, held "
         "0.2 s, at 9 x 9 points 1.5 mm apart on the Table 4.6 liver (20 x 20 mm, 32 x 32 nodes), "
-        "with the thesis's force sensor (2.5 mN resolution). docs/inclusions.md.",
+        "with the thesis's force sensor (2.5 mN resolution). docs/inclusions.md. --mode active: "
+        "a palpation strategy presses (the kinematic indenter, each press on rested tissue) "
+        "where it chooses within +-6 mm of the centre until it stops or its budget, the "
+        "inclusions are fitted through the press's forward model and pressed at 3 and 2 mm "
+        "for their depth (one CSV row per press); docs/palpation-benchmark.md.",
     )
     p.add_argument(
         "--arm",
-        default="psm",
         choices=["psm", "mocap"],
-        help="the PSM or a kinematic indenter (default psm)",
+        help="the PSM or a kinematic indenter (default psm; --mode active: mocap, its only one)",
     )
     p.add_argument("--indenter", default="sphere", choices=KINDS, help="probe (default sphere)")
     p.add_argument(
@@ -87,7 +90,8 @@ def add_parser(sub) -> None:
         "--mode",
         default="raster",
         choices=MODES,
-        help="raster of indentations or sliding scan (default raster)",
+        help="raster of indentations, sliding scan, or active: presses where a palpation "
+        "strategy chooses (default raster)",
     )
     sc.add_argument("--points", help=f"N or COLSxROWS points (default {DEFAULT_POINTS_TEXT})")
     sc.add_argument("--spacing", help=f"between points (default {DEFAULTS['spacing']})")
@@ -112,7 +116,13 @@ def add_parser(sub) -> None:
         help="force sensor: thesis (2.5 mN resolution, noise of one step, 40 N) or "
         "off (ideal) (default thesis)",
     )
-    sc.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    sc.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the sensor noise (--mode active: and of the strategy's and the map's "
+        "generators) (default 0)",
+    )
     sc.add_argument(
         "--fit",
         metavar="MODEL",
@@ -124,6 +134,20 @@ def add_parser(sub) -> None:
         type=float,
         default=detection.THRESHOLD,
         help=f"detection significance (default {detection.THRESHOLD:g})",
+    )
+    from tissuesim.active.strategies import STRATEGIES
+
+    sc.add_argument(
+        "--strategy",
+        choices=list(STRATEGIES),
+        help=f"--mode active: the palpation strategy (default {DEFAULT_STRATEGY}: it stops "
+        "once the outline is certain; docs/palpation-benchmark.md)",
+    )
+    sc.add_argument(
+        "--budget",
+        type=int,
+        help="--mode active: most presses of the map, >= 1 (default: the strategy's own: "
+        "raster 81, others 30); the depth presses come on top: 2 per inclusion found",
     )
     out = output_options.add_output_args(
         p,
@@ -200,6 +224,8 @@ def job(args, what, frames_every: int = 0):
         fit=args.fit,
         threshold=args.threshold,
         frames_every=frames_every,
+        strategy=args.strategy,
+        budget=args.budget,
     )
 
 
@@ -222,6 +248,11 @@ def prepare(args) -> Prepared:
 
     what = tissue(args)
     outs = output_options.outputs(args, inputs=what.files)
+    if args.mode == "active" and args.trace is not None:
+        raise OptionError(
+            "--trace: an active scan's presses run in sessions of their own, so there is no "
+            "trace of one (its CSV has a row per press)"
+        )
     trace = _trace_output(args, outs, what.files)
     every = max(1, round(1.0 / (scene.world_timestep() * rerun_log.FRAMES_PER_SECOND)))
     built = job(args, what, every if outs.rerun.mode != "off" else 0)
@@ -234,6 +265,8 @@ def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict
     ``warn`` takes each warning line (default: stderr); ``progress`` as
     :meth:`tissuesim.session.Session.run`."""
     built, outs, trace = prepared.job, prepared.outputs, prepared.trace
+    if built.mode == "active":
+        return _execute_active(prepared, warn)
     with outs.session() as tx:
         for line in prepared.warnings:
             warn(line)
@@ -248,15 +281,13 @@ def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict
         if outs.plot is not None:
             from tissuesim.plotting import plot_stiffness_map
 
-            m = built.tissue.map
-            name = Path(m.source).stem if m else built.tissue.name
             plot_stiffness_map(
                 tx.reserve(outs.plot),
                 result.map,
                 result.detection,
-                m,
+                built.tissue.map,
                 built.grid.size,
-                title=f"{name}: {built.describe()}, {built.arm}",
+                title=f"{_name(built)}: {built.describe()}, {built.arm}",
             )
     return result.summary(
         {
@@ -266,6 +297,45 @@ def execute(prepared: Prepared, progress=None, warn=output_options.warn) -> dict
             "rerun": str(outs.rerun.path) if outs.rerun.path else outs.rerun.mode,
         }
     )
+
+
+def _execute_active(prepared: Prepared, warn) -> dict:
+    """:func:`execute` for ``--mode active``: no recording (the job refuses one), the CSV
+    of its presses and their plot."""
+    built, outs = prepared.job, prepared.outputs
+    with outs.session() as tx:
+        for line in prepared.warnings:
+            warn(line)
+        result = built.run(force=prepared.force)
+        table = result.table()
+        write_csv(tx.reserve(outs.csv), table)
+        summary = result.summary(
+            {
+                "csv": str(outs.csv),
+                "plot": None if outs.plot is None else str(outs.plot),
+                "rerun": outs.rerun.mode,
+            }
+        )
+        if outs.plot is not None:
+            from tissuesim.plotting import plot_active_scan
+
+            m = built.tissue.map
+            plot_active_scan(
+                tx.reserve(outs.plot),
+                table,
+                summary["inclusions"],
+                m,
+                built.grid.size,
+                built.press_setup.half_width,
+                title=f"{_name(built)}: {built.describe()}",
+            )
+    return summary
+
+
+def _name(job: ScanningJob) -> str:
+    """What a plot's title calls the tissue: the map file's stem, or the tissue's name."""
+    m = job.tissue.map
+    return Path(m.source).stem if m and m.source else job.tissue.name
 
 
 def run(args) -> int:
@@ -307,11 +377,14 @@ def _trace_output(args, outs, inputs) -> Path | None:
 
 def _line(prepared: Prepared, summary: dict) -> str:
     """The text line of a scan, from its summary (what ``--json`` prints)."""
-    outs, trace, det = prepared.outputs, prepared.trace, summary["detection"]
+    outs, trace = prepared.outputs, prepared.trace
     what = f"{prepared.job.describe()}, {prepared.job.arm}"
     tail = f" -> {outs.csv}" + (f", {outs.plot}" if outs.plot else "")
     tail += f", {trace}" if trace else ""
     tail += f", {outs.rerun.path}" if outs.rerun.path else ""
+    if prepared.job.mode == "active":
+        return _active_line(what, summary) + tail
+    det = summary["detection"]
     if not det["found"]:
         return f"scan ({what}): no inclusion (peak z {det['z_peak']:.3g})" + tail
     cx, cy = (1e3 * v for v in det["centre_m"])
@@ -325,3 +398,16 @@ def _line(prepared: Prepared, summary: dict) -> str:
     if truth and truth.get("localisation_error_m") is not None:
         head += f"; {1e3 * truth['localisation_error_m']:.2g} mm from the map's"
     return head + tail
+
+
+def _active_line(what: str, summary: dict) -> str:
+    """An active scan's text line: its presses and every inclusion it fitted."""
+    presses = f"{summary['presses']} presses + {summary['depth_presses']} at depth"
+    found = []
+    for inc in summary["inclusions"]:
+        cx, cy = (1e3 * v for v in inc["centre_m"])
+        a, b = (1e3 * v for v in inc["semi_axes_m"])
+        d, sd = inc["depth_m"], inc["depth_sd_m"]
+        depth = f", {1e3 * d:.2g} +- {1e3 * sd:.2g} mm deep" if d is not None else ""
+        found.append(f"inclusion at ({cx:.3g}, {cy:.3g}) mm, semi-axes {a:.3g} x {b:.3g} mm{depth}")
+    return f"scan ({what}): {presses}; " + ("; ".join(found) or "no inclusion")

@@ -101,7 +101,7 @@ def run(args) -> int:
     folder.check(make_parent=args.out_dir is None)  # tissuesim-out/ is made when needed
     if args.dry_run:
         return _dry_run(args, spec, folder)
-    engine = _engine(args)
+    engine = make_engine(args)
     from tissuesim.sweep import run_sweep
 
     metadata = {"spec": str(spec.path), "kind": spec.kind, "tasks": len(spec.tasks)}
@@ -145,7 +145,9 @@ def run(args) -> int:
     return 0
 
 
-def _engine(args):
+def make_engine(args):
+    """The engine ``--engine``, ``--address`` and ``--workers`` ask for (a missing Ray is
+    an error here, before any work)."""
     if args.engine == "ray":
         from tissuesim.sweep.ray_engine import RayEngine, import_ray
 

@@ -296,7 +296,8 @@ than 1e-4 over them (its fastest branch: 385 s)."""
 def footprint(indenter, depth: float | None, ramps: list) -> float | None:
     """The probe's footprint moment [m^2] (module doc) from background presses (ramp
     depths [m] and force readings [N], and the readings at the hold's start), or None when
-    it cannot be had: a wedge, or a force target (its depths differ from point to point)."""
+    it cannot be had: a wedge, a force target (its depths differ from point to point), or
+    presses whose hold read no force (below the sensor's resolution)."""
     if indenter.kind == "flat":
         return detection.footprint_variance_flat(indenter.size)
     usable = [r for r in ramps if r is not None and r[0].size >= 3]
@@ -307,6 +308,8 @@ def footprint(indenter, depth: float | None, ramps: list) -> float | None:
     mean = np.mean([np.interp(grid, *_increasing(x, f)) for x, f, _ in usable], axis=0)
     ends = [e for _, _, e in usable if e.size]
     end = float(np.mean(np.concatenate(ends))) if ends else None
+    if end is not None and not end > 0:
+        return None
     return detection.footprint_variance_sphere(grid, mean, indenter.size, end)
 
 

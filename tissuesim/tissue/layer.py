@@ -79,6 +79,10 @@ CG_ITERATIONS = 400
 CG_TOLERANCE = 1e-10
 """Residual allowed on the contact set, relative to the deepest indenter surface [-]."""
 
+DEPTH_FLOOR = 1e-9
+"""[m] the least depth the residual is relative to (so at most 1e-19 m is asked of it):
+a nanometre, far below any indentation that matters, far above underflow."""
+
 ACTIVE_SET_ITERATIONS = 60
 
 REFRESH_STEPS = 200
@@ -345,7 +349,9 @@ class Layer:
         c = self.series
         u = self.apply(x)
         r = np.where(active, s - u - c * x, 0.0)
-        scale = max(float(np.max(np.abs(np.where(active, s, 0.0)))), 1e-300)
+        # floored: at first touch on a node the target there is 0, and a tolerance of
+        # 1e-310 m sent the iteration into underflow (0 / 0)
+        scale = max(float(np.max(np.abs(np.where(active, s, 0.0)))), DEPTH_FLOOR)
         tol = CG_TOLERANCE * scale
         if np.max(np.abs(r)) <= tol:
             return u
