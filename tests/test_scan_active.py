@@ -2,7 +2,7 @@
 and the command), its CSV of presses, its summary, its refusals and its outputs; and the
 presses every scan's summary reports.
 
-The run: ``gp-levelset-stop`` with a budget of 12 presses on the shipped map
+The run: the default strategy (``gp-levelset``) with a budget of 12 presses on the shipped map
 ``liver-metastasis`` (a 4 mm disc, 8.2x, at (2.5, -1.5) mm on the surface), the scan's
 own press (750 mm/min) held 0.1 s; about 15 s of wall time per run.
 """
@@ -44,10 +44,10 @@ def _read_csv(path: Path) -> dict:
 def test_the_active_job_finds_the_metastasis_and_lists_its_presses(run):
     """The fitted centre is within 0.2 mm of the disc's (achieved 0.018 mm; the benchmark's
     mean on the 4 mm discs, 30 presses: 0.06 mm), its area within 25 % (achieved +4 %),
-    and its depth, on the surface, below 1 mm (achieved 0.32 +- 0.27 mm)."""
+    and its depth, on the surface, below 1 mm (achieved 0.29 +- 0.29 mm)."""
     s, table = run.summary(), run.table()
-    assert s["mode"] == "active" and s["arm"] == "mocap" and s["strategy"] == "gp-levelset-stop"
-    assert s["budget"] == 12 and 9 <= s["presses"] <= 12  # the 3 x 3 design, then the stop
+    assert s["mode"] == "active" and s["arm"] == "mocap" and s["strategy"] == "gp-levelset"
+    assert s["budget"] == 12 and s["presses"] == 12  # the 3 x 3 design and 3 more
     kind = list(table["kind"])
     assert kind.count("map") == s["presses"] and kind.count("depth") == s["depth_presses"]
     assert kind == ["map"] * s["presses"] + ["depth"] * s["depth_presses"]

@@ -140,8 +140,8 @@ def add_parser(sub) -> None:
     sc.add_argument(
         "--strategy",
         choices=list(STRATEGIES),
-        help=f"--mode active: the palpation strategy (default {DEFAULT_STRATEGY}: it stops "
-        "once the outline is certain; docs/palpation-benchmark.md)",
+        help=f"--mode active: the palpation strategy (default {DEFAULT_STRATEGY}: Gaussian-"
+        "process level-set search; docs/palpation-benchmark.md)",
     )
     sc.add_argument(
         "--budget",

@@ -30,12 +30,14 @@ from tissuesim.tissue.grid import GridSpec
 from tissuesim.tissue.maps import TissueMap
 
 MODES = ("raster", "sliding", "active")
-DEFAULT_STRATEGY = "gp-levelset-stop"
+DEFAULT_STRATEGY = "gp-levelset"
 """The active scan's strategy. In the benchmark (docs/palpation-benchmark.md, sections
-5-6) it comes within 0.01 mm and 0.03 IoU of the 81-press raster (localisation 0.06 mm
-against 0.05, IoU 0.898 against 0.921; single inclusions >= 3x) with the fewest presses
-(25.1; 9.3 on the phantoms without an inclusion, where it found none in 20 seeds); the
-30-press ``gp-uncertainty`` is 0.017 IoU closer at 5 more presses."""
+5.5-5.7) it comes within 0.01 mm and 0.013 IoU of the 81-press raster on the columns
+(localisation 0.06 mm against 0.05, IoU 0.908 against 0.921; single inclusions >= 3x,
+3 seeds) and equals it on the layer (0.974, one seed), with no false inclusion in 40 runs
+on the phantoms without one. ``gp-levelset-stop`` uses fewer presses (25.1) but stopped
+on a noise blob once in those 40 runs (after its 3 x 3 design) and too early on two
+layer phantoms."""
 
 NOT_ACTIVE = {
     "cols": "--points",
