@@ -193,6 +193,33 @@ def test_the_stopping_rule_stops_on_uniform_tissue_before_the_budget():
     assert len(synthetic_run("gp-levelset", rng, flat)) == 30
 
 
+def test_the_search_does_not_stop_on_a_finding_one_press_makes():
+    """A uniform tissue whose one design press reads 30 % high (a noise outlier): the map
+    shows an inclusion resting on that press alone, and the search goes on; a second
+    press confirming it is what a stop needs (:data:`SUPPORT`)."""
+    from tissuesim.active.strategies.base import SUPPORT, supporting
+
+    strat = make_strategy("gp-levelset-stop", HALF, np.random.default_rng(3))
+    presses = []
+    for k in range(9):  # the 3 x 3 design
+        x, y = strat.next_press(presses)
+        S = 1.6 * (1.3 if k == 4 else 1.0)
+        presses.append(Press(x, y, S, 0.01 * S, 0.2))
+    strat.next_press(presses)  # fits the map the count reads
+    assert supporting(presses, strat.last_map) == 1 < SUPPORT
+    twice = [*presses, Press(presses[4].x + 1e-4, presses[4].y, 1.6 * 1.3, 0.016, 0.2)]
+    assert supporting(twice, strat.last_map) == 2
+
+
+def test_the_benchmarks_one_false_alarm_on_uniform_tissue_is_gone():
+    """gp-levelset-stop on ``uniform``, seed 8: it stopped after its 3 x 3 design on a
+    21 % blob of one press and called it an inclusion (2026-12-22, the benchmark's only
+    false alarm in 240 runs); the stop now waits for a second supporting press (17
+    presses, nothing found)."""
+    row = run_one("gp-levelset-stop", BY_NAME["uniform"], 8)
+    assert row["presses"] > 9 and not row["found"] and row["false_inclusions"] == 0
+
+
 def test_every_strategy_stays_within_area_and_budget():
     for name in ("random", "gp-uncertainty", "gp-ei"):
         assert len(synthetic_run(name, np.random.default_rng(9), budget=12)) == 12

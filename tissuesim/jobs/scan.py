@@ -36,8 +36,7 @@ DEFAULT_STRATEGY = "gp-levelset"
 (localisation 0.06 mm against 0.05, IoU 0.908 against 0.921; single inclusions >= 3x,
 3 seeds) and equals it on the layer (0.974, one seed), with no false inclusion in 40 runs
 on the phantoms without one. ``gp-levelset-stop`` uses fewer presses (25.1) but stopped
-on a noise blob once in those 40 runs (after its 3 x 3 design) and too early on two
-layer phantoms."""
+too early on two layer phantoms."""
 
 NOT_ACTIVE = {
     "cols": "--points",

@@ -1,5 +1,6 @@
 """The strategy contract: ``next_press(presses_so_far) -> (x, y) [m] or None to stop``."""
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import ClassVar
@@ -37,6 +38,23 @@ class Strategy(ABC):
     @abstractmethod
     def next_press(self, presses: Sequence[Press]) -> Point | None:
         """Where to press next [m], or None to stop."""
+
+
+SUPPORT = 2
+"""Presses a found inclusion must rest on before a strategy stops on it."""
+
+
+def supporting(presses, gp_map: GPMap) -> int:
+    """Presses that read above the background plane of ``gp_map`` by the least contrast
+    an inclusion is called (:data:`~tissuesim.active.estimate.MIN_CONTRAST`) plus
+    :data:`~tissuesim.active.estimate.Z_FOUND` of their own noise (standard error and
+    the grid's ripple)."""
+    from tissuesim.active.estimate import MIN_CONTRAST, Z_FOUND, noise_variance
+
+    xy = np.array([(p.x, p.y) for p in presses])
+    excess = np.log([p.stiffness for p in presses]) - (gp_map.plane[0] + xy @ gp_map.plane[1:])
+    bar = math.log1p(MIN_CONTRAST) + Z_FOUND * np.sqrt(noise_variance(presses))
+    return int(np.sum(excess > bar))
 
 
 def design(half_width: float, n: int = 3) -> list[Point]:
@@ -82,7 +100,7 @@ class GPStrategy(Strategy):
         mu, sd = self.last_map.predict(self.candidates)
         if self.needs_level or self.stop_area is not None:
             self.h = self.level(presses, mu)
-        if self.stop_area is not None and self.should_stop(mu, sd):
+        if self.stop_area is not None and self.should_stop(mu, sd, presses):
             return None
         j = int(np.argmax(self.acquisition(mu, sd)))
         return float(self.candidates[j, 0]), float(self.candidates[j, 1])
@@ -105,11 +123,19 @@ class GPStrategy(Strategy):
                 return max(h, level(np.zeros(1)))  # at least the least contrast
         return level(mu)
 
-    def should_stop(self, mu: np.ndarray, sd: np.ndarray) -> bool:
-        from tissuesim.active.estimate import BETA, EVAL_SPACING
+    def should_stop(self, mu: np.ndarray, sd: np.ndarray, presses) -> bool:
+        """The boundary uncertainty (the ambiguous area) is below ``stop_area``, and an
+        inclusion the map shows rests on at least :data:`SUPPORT` presses (a finding is
+        replicated before the search ends on it: one noisy press of a 3 x 3 design made a
+        uniform tissue's map show one, and the search stopped there)."""
+        from tissuesim.active.estimate import BETA, EVAL_SPACING, MIN_CONTRAST, Z_FOUND
 
         ambiguous = np.abs(mu - self.h) < BETA * sd
-        return float(ambiguous.sum() * EVAL_SPACING**2) < self.stop_area
+        if float(ambiguous.sum() * EVAL_SPACING**2) >= self.stop_area:
+            return False
+        if not np.any(mu - Z_FOUND * sd > math.log1p(MIN_CONTRAST)):
+            return True  # nothing found: the uncertainty alone decides
+        return supporting(presses, self.last_map) >= SUPPORT
 
     @abstractmethod
     def acquisition(self, mu: np.ndarray, sd: np.ndarray) -> np.ndarray:
