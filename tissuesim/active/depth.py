@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tissuesim.active.footprint import QUADRATURE
+from tissuesim.active.footprint import QUADRATURE, contact_disc
 from tissuesim.active.press import PressSetup
 from tissuesim.errors import ProtocolError
 from tissuesim.rheology.base import ModelParams, Network
@@ -105,19 +105,14 @@ def hypotheses(base: ModelParams, column: float) -> Network:
 
 
 def collapse(shape, at, depth: float, sphere: float) -> tuple:
-    """The contact disc of a press to ``depth`` [m] at ``at`` [m] on touch offsets:
-    ``s`` [m] ``(S_NODES,)`` and the surface areas [m^2] inside ``shape`` (``a``) and
-    outside it (``b``) that each offset stands for (linear shares)."""
-    R = sphere
-    rc = math.sqrt(2 * R * depth - depth * depth) if depth < R else R
-    n = int(math.ceil(rc / QUADRATURE))
-    v = np.arange(-n, n + 1) * QUADRATURE
-    gx, gy = np.meshgrid(v, v)
-    off = np.column_stack([gx.ravel(), gy.ravel()])
-    rho = np.hypot(off[:, 0], off[:, 1])
-    off, rho = off[rho < rc], rho[rho < rc]
-    touch = R - np.sqrt(R * R - rho * rho)
-    w = np.clip(shape.weight(off + np.asarray(at), None), 0.0, 1.0)
+    """The contact disc of a press to ``depth`` [m] at ``at`` [m]
+    (:func:`~tissuesim.active.footprint.contact_disc`) on touch offsets: ``s`` [m]
+    ``(S_NODES,)`` and the surface areas [m^2] inside ``shape`` (``a``; None: no shape)
+    and outside it (``b``) that each offset stands for (linear shares)."""
+    off, touch = contact_disc(sphere, depth)
+    w = np.zeros(len(touch))
+    if shape is not None:
+        w = np.clip(shape.weight(off + np.asarray(at), None), 0.0, 1.0)
     s = np.linspace(0.0, depth, S_NODES)
     pos = touch / s[1]
     j = np.minimum(pos.astype(int), S_NODES - 2)
@@ -233,12 +228,7 @@ def healthy_secant(base: ModelParams, setup: PressSetup) -> float:
     ramp = setup.depth / setup.rate
     t = np.arange(0.0, ramp + setup.hold + dt / 2, dt)
     x = np.minimum(setup.rate * t, setup.depth)
-    s, a, b = collapse(
-        Disc(stiffness_scale=2.0, radius=1e-6, center=(1.0, 1.0)),
-        (0.0, 0.0),
-        setup.depth,
-        setup.sphere,
-    )
-    f = element_forces(base.network(), t, x, s)[:, 0, :] @ (a + b)
+    s, _, b = collapse(None, (0.0, 0.0), setup.depth, setup.sphere)
+    f = element_forces(base.network(), t, x, s)[:, 0, :] @ b
     hold = t > ramp + 1e-12
     return float(f[hold].mean() / x[hold].mean())

@@ -160,6 +160,13 @@ def fit_map(presses, rng: np.random.Generator, start: GPMap | None = None) -> GP
     return GPMap(plane, gp, float(np.sqrt(np.median(var))))
 
 
+def detected(mu: np.ndarray, sd: np.ndarray) -> bool:
+    """The map shows an inclusion (module doc): at the peak of the excess ``mu`` its lower
+    bound ``mu - Z_FOUND sd`` clears the least contrast."""
+    peak = int(np.argmax(mu))
+    return bool(mu[peak] - Z_FOUND * sd[peak] >= math.log1p(MIN_CONTRAST))
+
+
 def level(mu: np.ndarray) -> float:
     """The implicit level ``h`` of ``ln S`` excess (module doc)."""
     peak = math.expm1(float(mu.max()))
@@ -231,8 +238,7 @@ def estimate(
     cell = EVAL_SPACING**2
     floor = math.log1p(MIN_CONTRAST)
     ambiguous = np.abs(mu - h) < BETA * sd
-    peak = int(np.argmax(mu))
-    found = bool(mu[peak] - Z_FOUND * sd[peak] >= floor)
+    found = detected(mu, sd)
     mask = np.zeros(mu.size, dtype=bool)
     components = []
     if found:
@@ -266,7 +272,7 @@ def estimate(
         mask,
         components,
         float(ambiguous.sum() * cell),
-        float(math.expm1(mu[peak])),
+        float(math.expm1(mu.max())),
         fitted,
     )
 

@@ -77,6 +77,21 @@ def hold_force(base: ModelParams, setup: PressSetup, u: np.ndarray) -> np.ndarra
     return f[t >= ramp - 1e-12].mean(axis=0)
 
 
+def contact_disc(sphere: float, depth: float) -> tuple[np.ndarray, np.ndarray]:
+    """The contact disc of a sphere of radius ``sphere`` [m] pressed ``depth`` [m] on
+    :data:`QUADRATURE`: its points' offsets from the axis [m] ``(m, 2)``, and the probe's
+    depth at which each is touched, ``R - sqrt(R^2 - r^2)`` [m] ``(m,)``."""
+    R, d = sphere, depth
+    rc = math.sqrt(max(2 * R * d - d * d, 0.0)) if d < R else R  # contact radius [m]
+    n = int(math.ceil(rc / QUADRATURE))
+    v = np.arange(-n, n + 1) * QUADRATURE
+    gx, gy = np.meshgrid(v, v)
+    r = np.hypot(gx, gy).ravel()
+    keep = r < rc
+    offsets = np.column_stack([gx.ravel()[keep], gy.ravel()[keep]])
+    return offsets, R - np.sqrt(R * R - np.minimum(r[keep], R) ** 2)
+
+
 class _NodeForces(Sensor):
     """Every node's pressing force [N] at each recorded step, kept aside (no column)."""
 
@@ -112,16 +127,8 @@ class Footprint:
         element law on the columns, :meth:`simulated` on the layer."""
         if setup.coupling == "layer":  # read by an ideal sensor whatever the setup's
             return cls.simulated(base, dataclasses.replace(setup, sensor=IDEAL_SENSOR))
-        R, d = setup.sphere, setup.depth
-        rc = math.sqrt(max(2 * R * d - d * d, 0.0)) if d < R else R  # contact radius [m]
-        n = int(math.ceil(rc / QUADRATURE))
-        v = np.arange(-n, n + 1) * QUADRATURE
-        gx, gy = np.meshgrid(v, v)
-        r = np.hypot(gx, gy).ravel()
-        keep = r < rc
-        u = d - (R - np.sqrt(R * R - np.minimum(r[keep], R) ** 2))
-        g = hold_force(base, setup, u)
-        offsets = np.column_stack([gx.ravel()[keep], gy.ravel()[keep]])
+        offsets, touch = contact_disc(setup.sphere, setup.depth)
+        g = hold_force(base, setup, setup.depth - touch)
         return cls(offsets, g / g.sum())
 
     @classmethod

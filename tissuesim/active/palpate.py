@@ -132,12 +132,12 @@ def palpate(
             sd = plane_sd(fitted, centre)
             run.depth_presses.append(ps)
             try:
-                d = depth_model.estimate_depth(
+                found = depth_model.estimate_depth(
                     curves, shape, tissue.base, setup, background, column, sd
                 )
             except ProtocolError:  # every press read below the sensor's step: no depth
-                d = None
-            run.depths.append(d)
+                found = None
+            run.depths.append(found)
     return run
 
 

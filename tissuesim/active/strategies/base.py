@@ -128,12 +128,12 @@ class GPStrategy(Strategy):
         inclusion the map shows rests on at least :data:`SUPPORT` presses (a finding is
         replicated before the search ends on it: one noisy press of a 3 x 3 design made a
         uniform tissue's map show one, and the search stopped there)."""
-        from tissuesim.active.estimate import BETA, EVAL_SPACING, MIN_CONTRAST, Z_FOUND
+        from tissuesim.active.estimate import BETA, EVAL_SPACING, detected
 
         ambiguous = np.abs(mu - self.h) < BETA * sd
         if float(ambiguous.sum() * EVAL_SPACING**2) >= self.stop_area:
             return False
-        if not np.any(mu - Z_FOUND * sd > math.log1p(MIN_CONTRAST)):
+        if not detected(mu, sd):
             return True  # nothing found: the uncertainty alone decides
         return supporting(presses, self.last_map) >= SUPPORT
 
